@@ -1,0 +1,61 @@
+"""The ``fuzzynav`` command.
+
+Each subcommand lives in its own module, imported only when that subcommand runs, so that
+``fuzzynav --help`` stays fast and the heavy dependencies (optuna, cvxpy, matplotlib, pyserial)
+load only where they are used. A subcommand module provides::
+
+    HELP: str                                   # one line for ``fuzzynav --help``
+    def add_arguments(parser: argparse.ArgumentParser) -> None
+    def run(args: argparse.Namespace) -> int    # the exit code
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from fuzzynav import __version__
+
+# subcommand name -> (module, one-line help). The help is repeated here so that
+# ``fuzzynav --help`` imports nothing heavy. Adding a subcommand is one entry.
+_SUBCOMMANDS: dict[str, tuple[str, str]] = {
+}
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="fuzzynav",
+        description="Tune fuzzy navigation controllers for mobile robots and ship them as JSON.",
+    )
+    parser.add_argument("--version", action="version", version=f"fuzzynav {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (module, help_text) in _SUBCOMMANDS.items():
+        sub.add_parser(name, help=help_text, description=help_text, add_help=False)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``fuzzynav`` console script."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = _build_parser()
+    if not argv or argv[0] not in _SUBCOMMANDS:
+        args = parser.parse_args(argv)
+        parser.print_help()
+        return 0 if args.command is None and not argv else 2
+    name, rest = argv[0], argv[1:]
+    module_name, help_text = _SUBCOMMANDS[name]
+    module = importlib.import_module(module_name)
+    sub_parser = argparse.ArgumentParser(prog=f"fuzzynav {name}", description=help_text)
+    module.add_arguments(sub_parser)
+    args = sub_parser.parse_args(rest)
+    try:
+        return int(module.run(args) or 0)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
