@@ -33,7 +33,8 @@ def advance_waypoints(
 
     Returns:
         (new_index, arrived): (B,) int and (B,) bool. ``new_index`` stays at the goal once
-        there; ``arrived`` is True when the goal is within tolerance.
+        there; ``arrived`` is True when every intermediate waypoint has been passed and the goal
+        is within tolerance.
     """
     index = np.asarray(index).copy()
     last = np.asarray(n_waypoints) - 1
@@ -47,5 +48,5 @@ def advance_waypoints(
             break
         index = index + passed
     goal = waypoints[rows, last]
-    arrived = np.hypot(*(goal - xy).T) <= goal_tolerance_m
+    arrived = (index == last) & (np.hypot(*(goal - xy).T) <= goal_tolerance_m)
     return index, arrived
