@@ -1,0 +1,65 @@
+"""Membership functions, all as trapezoids, evaluated over a batch.
+
+Every membership function is a trapezoid ``(a, b, c, d)``: 0 left of ``a``, rising linearly to 1
+at ``b``, 1 up to ``c``, falling to 0 at ``d``. A triangle has ``b == c``; a left shoulder has
+``a == b == -inf`` (1 everywhere left of ``c``); a right shoulder has ``c == d == +inf``. A
+vertical edge (``a == b`` finite) is a step whose top includes the edge point, so two labels
+that meet at a step both cover it.
+
+On a circular universe (an angle that wraps at ``period``) a label may extend past the upper end
+of the universe; its membership at ``x`` is the largest over ``x``, ``x - period`` and
+``x + period``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["KINDS", "mf_kind", "trapezoid_membership"]
+
+KINDS = ("triangle", "trapezoid", "left_shoulder", "right_shoulder")
+
+_TINY = 1e-300  # a width below this is a vertical edge
+
+
+def mf_kind(abcd: np.ndarray) -> str:
+    """The name of the shape ``(a, b, c, d)`` has: one of :data:`KINDS`."""
+    a, b, c, d = (float(v) for v in abcd)
+    if a == -np.inf:
+        return "left_shoulder"
+    if d == np.inf:
+        return "right_shoulder"
+    return "triangle" if b == c else "trapezoid"
+
+
+def trapezoid_membership(
+    x: np.ndarray, abcd: np.ndarray, period: float | None = None
+) -> np.ndarray:
+    """Degrees of membership of every input in every label.
+
+    Args:
+        x: (B,) inputs.
+        abcd: (M, 4) or (B, M, 4) breakpoints; a leading batch axis gives each input its own
+            membership functions (one candidate controller per input).
+        period: the wrap-around length of a circular universe, or None for a linear one.
+
+    Returns:
+        (B, M) memberships in [0, 1].
+    """
+    x = np.asarray(x, dtype=float)[:, None]  # (B, 1)
+    a, b, c, d = np.moveaxis(np.asarray(abcd, dtype=float), -1, 0)  # each (M,) or (B, M)
+    with np.errstate(invalid="ignore"):
+        # fmax ignores the NaN of (-inf) - (-inf) and (+inf) - (+inf) on shoulders.
+        inv_rise = 1.0 / np.fmax(b - a, _TINY)
+        inv_fall = 1.0 / np.fmax(d - c, _TINY)
+        step_rise = (b - a <= _TINY).astype(float)  # vertical edge: 1 from the edge point on
+        step_fall = (d - c <= _TINY).astype(float)
+
+    def one(xs: np.ndarray) -> np.ndarray:
+        rise = (xs - a) * inv_rise + step_rise
+        fall = (d - xs) * inv_fall + step_fall
+        return np.clip(np.minimum(rise, fall), 0.0, 1.0)
+
+    if period is None:
+        return one(x)
+    return np.maximum(np.maximum(one(x), one(x - period)), one(x + period))

@@ -1,0 +1,221 @@
+"""A fuzzy inference system with a complete rule table, evaluated over a batch.
+
+The rule table is a dense grid: one rule for every combination of input labels, so coverage of
+the antecedent space, completeness and consistency (exactly one consequent per combination)
+hold by construction. Rule ``n`` is the C-order flat index of its label combination.
+
+Two inference modes:
+
+- ``weighted_average`` (the paper's): each rule's consequent is a crisp value (a singleton);
+  the output is the firing-strength-weighted mean of the consequents.
+- ``centroid`` (Mamdani): each rule's consequent is a label of the output variable; min
+  implication, max aggregation, and the centroid of the aggregated set over a discretised output
+  universe (the piecewise-linear centroid, as scikit-fuzzy computes it).
+
+When no rule fires (total firing strength, or aggregated area, below ``eps``) the output is the
+system's ``fallback`` value for that output, never NaN.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fuzzynav.fis.membership import trapezoid_membership
+
+__all__ = ["FuzzySystem", "OutputVariable", "Variable", "centroid", "evaluate", "firing_strengths"]
+
+AND_OPERATORS = ("product", "min")
+DEFUZZIFIERS = ("weighted_average", "centroid")
+
+
+@dataclass(frozen=True)
+class Variable:
+    """An input variable: a universe and its labels' membership functions."""
+
+    name: str
+    universe: tuple[float, float]  # (low, high); inputs are clipped into it (wrapped if circular)
+    labels: tuple[str, ...]  # in linguistic order
+    mfs: np.ndarray  # (M, 4) or (B, M, 4) trapezoid breakpoints, see membership.py
+    circular: bool = False  # the universe wraps: high is the same point as low
+
+    @property
+    def period(self) -> float | None:
+        return self.universe[1] - self.universe[0] if self.circular else None
+
+    def membership(self, x: np.ndarray) -> np.ndarray:
+        """(B,) inputs -> (B, M) memberships, after clipping or wrapping into the universe."""
+        low, high = self.universe
+        if self.circular:
+            x = low + np.mod(x - low, high - low)
+        else:
+            x = np.clip(x, low, high)
+        return trapezoid_membership(x, self.mfs, self.period)
+
+
+@dataclass(frozen=True)
+class OutputVariable:
+    """An output variable; its labels' membership functions are used in centroid mode."""
+
+    name: str
+    universe: tuple[float, float]
+    labels: tuple[str, ...]
+    mfs: np.ndarray | None = None  # (L, 4), centroid mode only
+    resolution: int = 1001  # points of the discretised universe in centroid mode
+
+    def grid(self) -> np.ndarray:
+        return np.linspace(self.universe[0], self.universe[1], self.resolution)
+
+
+@dataclass(frozen=True)
+class FuzzySystem:
+    """Inputs, outputs and a complete rule table.
+
+    ``consequents`` is (O, M_1, ..., M_n), or (B, O, M_1, ..., M_n) with a batch axis:
+    crisp values in weighted-average mode, output label indices in centroid mode.
+    """
+
+    name: str
+    inputs: tuple[Variable, ...]
+    outputs: tuple[OutputVariable, ...]
+    consequents: np.ndarray
+    and_operator: str = "product"
+    defuzzifier: str = "weighted_average"
+    fallback: tuple[float, ...] = field(default=())  # per output; default 0.0 each
+    eps: float = 1e-12
+
+    def __post_init__(self) -> None:
+        if self.and_operator not in AND_OPERATORS:
+            raise ValueError(f"{self.name}.and_operator must be one of {AND_OPERATORS}, "
+                             f"got {self.and_operator!r}")
+        if self.defuzzifier not in DEFUZZIFIERS:
+            raise ValueError(f"{self.name}.defuzzifier must be one of {DEFUZZIFIERS}, "
+                             f"got {self.defuzzifier!r}")
+        grid = (len(self.outputs), *(len(v.labels) for v in self.inputs))
+        shape = tuple(np.shape(self.consequents))
+        if shape[-len(grid):] != grid or len(shape) not in (len(grid), len(grid) + 1):
+            raise ValueError(f"{self.name}.consequents must have shape (B?, {', '.join(map(str, grid))})"
+                             f" (outputs x labels of each input), got {shape}")
+        for v in self.inputs:
+            if np.shape(v.mfs)[-2:] != (len(v.labels), 4):
+                raise ValueError(f"{self.name}.{v.name}.mfs must have shape (B?, {len(v.labels)}, 4), "
+                                 f"got {np.shape(v.mfs)}")
+        if self.defuzzifier == "centroid":
+            for o in self.outputs:
+                if o.mfs is None or np.shape(o.mfs) != (len(o.labels), 4):
+                    raise ValueError(f"{self.name}.{o.name}.mfs must have shape ({len(o.labels)}, 4)"
+                                     " in centroid mode")
+        if self.fallback and len(self.fallback) != len(self.outputs):
+            raise ValueError(f"{self.name}.fallback needs one value per output")
+
+    @property
+    def n_rules(self) -> int:
+        return int(np.prod([len(v.labels) for v in self.inputs]))
+
+    def fallback_values(self) -> np.ndarray:
+        return np.asarray(self.fallback or (0.0,) * len(self.outputs), dtype=float)
+
+
+def firing_strengths(memberships: Sequence[np.ndarray], and_operator: str) -> np.ndarray:
+    """Rule firing strengths from each input's memberships.
+
+    Args:
+        memberships: one (B, M_k) array per input.
+        and_operator: "product" or "min".
+
+    Returns:
+        (B, N) with N = prod(M_k), rules in C order of their label combination.
+    """
+    combine = np.multiply if and_operator == "product" else np.minimum
+    w = memberships[0]
+    for mu in memberships[1:]:
+        w = combine(w[:, :, None], mu[:, None, :]).reshape(w.shape[0], -1)  # (B, N_so_far)
+    return w
+
+
+def evaluate(system: FuzzySystem, x: np.ndarray) -> np.ndarray:
+    """Crisp outputs of the system for a batch of inputs.
+
+    Args:
+        system: the fuzzy system; its membership functions and consequents may carry a batch
+            axis matching ``x``.
+        x: (B, n_inputs) crisp inputs, finite.
+
+    Returns:
+        (B, n_outputs).
+
+    Raises:
+        ValueError: an input is NaN or infinite, or the input shape is wrong.
+    """
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 2 or x.shape[1] != len(system.inputs):
+        raise ValueError(f"{system.name}: inputs must have shape (B, {len(system.inputs)}), "
+                         f"got {x.shape}")
+    bad = ~np.isfinite(x)
+    if bad.any():
+        col = int(np.argwhere(bad)[0, 1])
+        raise ValueError(f"{system.name}: input {system.inputs[col].name!r} is not finite "
+                         f"({x[bad.any(axis=1)][0, col]})")
+    memberships = [v.membership(x[:, k]) for k, v in enumerate(system.inputs)]
+    w = firing_strengths(memberships, system.and_operator)  # (B, N)
+    if system.defuzzifier == "weighted_average":
+        return _weighted_average(system, memberships, w)
+    return _centroid_outputs(system, w)
+
+
+def _weighted_average(system: FuzzySystem, memberships: list[np.ndarray], w: np.ndarray) -> np.ndarray:
+    n_out = len(system.outputs)
+    c = np.asarray(system.consequents, dtype=float)
+    if c.ndim == len(system.inputs) + 1:  # shared by the batch: one matrix product
+        num = w @ c.reshape(n_out, -1).T  # (B, O)
+    else:  # one rule table per batch element
+        num = np.einsum("bn,bon->bo", w, c.reshape(c.shape[0], n_out, -1))
+    if system.and_operator == "product":
+        # The product's total strength factorises over the inputs.
+        total = np.prod([mu.sum(axis=1) for mu in memberships], axis=0)  # (B,)
+    else:
+        total = w.sum(axis=1)
+    fired = total > system.eps
+    out = num / np.where(fired, total, 1.0)[:, None]
+    return np.where(fired[:, None], out, system.fallback_values())
+
+
+def _centroid_outputs(system: FuzzySystem, w: np.ndarray) -> np.ndarray:
+    labels = np.asarray(system.consequents)
+    if labels.ndim != len(system.inputs) + 1:
+        raise ValueError(f"{system.name}: centroid mode takes one rule table for the whole batch")
+    labels = labels.reshape(len(system.outputs), -1)  # (O, N)
+    out = np.empty((w.shape[0], len(system.outputs)))
+    for o, var in enumerate(system.outputs):
+        y = var.grid()  # (Y,)
+        mu_y = trapezoid_membership(y, var.mfs)  # (Y, L)
+        # Activation of each output label: max over the rules that conclude it.
+        alpha = np.zeros((w.shape[0], len(var.labels)))  # (B, L)
+        for label in range(len(var.labels)):  # a loop over output labels, not rules
+            rules = labels[o] == label
+            if rules.any():
+                alpha[:, label] = w[:, rules].max(axis=1)
+        aggregated = np.minimum(alpha[:, :, None], mu_y.T[None, :, :]).max(axis=1)  # (B, Y)
+        out[:, o] = centroid(y, aggregated, system.fallback_values()[o], system.eps)
+    return out
+
+
+def centroid(y: np.ndarray, mu: np.ndarray, fallback: float = 0.0, eps: float = 1e-12) -> np.ndarray:
+    """Centroid of the piecewise-linear sets through ``(y, mu[b])``.
+
+    Args:
+        y: (Y,) increasing grid of the output universe.
+        mu: (B, Y) membership of each grid point.
+
+    Returns:
+        (B,) centroids; ``fallback`` where the area is below ``eps``.
+    """
+    dy = np.diff(y)  # (Y-1,)
+    y1, m1, m2 = y[:-1], mu[:, :-1], mu[:, 1:]
+    area = 0.5 * dy * (m1 + m2)  # (B, Y-1) trapezoid of each segment
+    moment = area * y1 + dy * dy * (m1 + 2.0 * m2) / 6.0  # first moment of each segment
+    total = area.sum(axis=1)
+    ok = total > eps
+    return np.where(ok, moment.sum(axis=1) / np.where(ok, total, 1.0), fallback)
