@@ -1,0 +1,37 @@
+"""The paper's two fuzzy controllers, the safe and avoiding zones, and the switch between them."""
+
+from fuzzynav.controllers.baseline import paper_baseline
+from fuzzynav.controllers.navigator import (
+    MODE_ARRIVED,
+    MODE_NAMES,
+    MODE_OAFLC,
+    MODE_STOP,
+    MODE_TFLC,
+    FuzzyNavigator,
+    NavigatorOutput,
+)
+from fuzzynav.controllers.oaflc import build_oaflc, oaflc_inputs
+from fuzzynav.controllers.obstacles import ObstacleEstimates
+from fuzzynav.controllers.tflc import build_tflc, tflc_inputs
+from fuzzynav.controllers.waypoints import advance_waypoints
+from fuzzynav.controllers.zones import hull_area, hull_contains, zone_radii
+
+__all__ = [
+    "MODE_ARRIVED",
+    "MODE_NAMES",
+    "MODE_OAFLC",
+    "MODE_STOP",
+    "MODE_TFLC",
+    "FuzzyNavigator",
+    "NavigatorOutput",
+    "ObstacleEstimates",
+    "advance_waypoints",
+    "build_oaflc",
+    "build_tflc",
+    "hull_area",
+    "hull_contains",
+    "oaflc_inputs",
+    "paper_baseline",
+    "tflc_inputs",
+    "zone_radii",
+]

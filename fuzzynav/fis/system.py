@@ -88,25 +88,34 @@ class FuzzySystem:
 
     def __post_init__(self) -> None:
         if self.and_operator not in AND_OPERATORS:
-            raise ValueError(f"{self.name}.and_operator must be one of {AND_OPERATORS}, "
-                             f"got {self.and_operator!r}")
+            raise ValueError(
+                f"{self.name}.and_operator must be one of {AND_OPERATORS}, "
+                f"got {self.and_operator!r}"
+            )
         if self.defuzzifier not in DEFUZZIFIERS:
-            raise ValueError(f"{self.name}.defuzzifier must be one of {DEFUZZIFIERS}, "
-                             f"got {self.defuzzifier!r}")
+            raise ValueError(
+                f"{self.name}.defuzzifier must be one of {DEFUZZIFIERS}, got {self.defuzzifier!r}"
+            )
         grid = (len(self.outputs), *(len(v.labels) for v in self.inputs))
         shape = tuple(np.shape(self.consequents))
-        if shape[-len(grid):] != grid or len(shape) not in (len(grid), len(grid) + 1):
-            raise ValueError(f"{self.name}.consequents must have shape (B?, {', '.join(map(str, grid))})"
-                             f" (outputs x labels of each input), got {shape}")
+        if shape[-len(grid) :] != grid or len(shape) not in (len(grid), len(grid) + 1):
+            raise ValueError(
+                f"{self.name}.consequents must have shape (B?, {', '.join(map(str, grid))})"
+                f" (outputs x labels of each input), got {shape}"
+            )
         for v in self.inputs:
             if np.shape(v.mfs)[-2:] != (len(v.labels), 4):
-                raise ValueError(f"{self.name}.{v.name}.mfs must have shape (B?, {len(v.labels)}, 4), "
-                                 f"got {np.shape(v.mfs)}")
+                raise ValueError(
+                    f"{self.name}.{v.name}.mfs must have shape (B?, {len(v.labels)}, 4), "
+                    f"got {np.shape(v.mfs)}"
+                )
         if self.defuzzifier == "centroid":
             for o in self.outputs:
                 if o.mfs is None or np.shape(o.mfs) != (len(o.labels), 4):
-                    raise ValueError(f"{self.name}.{o.name}.mfs must have shape ({len(o.labels)}, 4)"
-                                     " in centroid mode")
+                    raise ValueError(
+                        f"{self.name}.{o.name}.mfs must have shape ({len(o.labels)}, 4)"
+                        " in centroid mode"
+                    )
         if self.fallback and len(self.fallback) != len(self.outputs):
             raise ValueError(f"{self.name}.fallback needs one value per output")
 
@@ -151,13 +160,16 @@ def evaluate(system: FuzzySystem, x: np.ndarray) -> np.ndarray:
     """
     x = np.asarray(x, dtype=float)
     if x.ndim != 2 or x.shape[1] != len(system.inputs):
-        raise ValueError(f"{system.name}: inputs must have shape (B, {len(system.inputs)}), "
-                         f"got {x.shape}")
+        raise ValueError(
+            f"{system.name}: inputs must have shape (B, {len(system.inputs)}), got {x.shape}"
+        )
     bad = ~np.isfinite(x)
     if bad.any():
         col = int(np.argwhere(bad)[0, 1])
-        raise ValueError(f"{system.name}: input {system.inputs[col].name!r} is not finite "
-                         f"({x[bad.any(axis=1)][0, col]})")
+        raise ValueError(
+            f"{system.name}: input {system.inputs[col].name!r} is not finite "
+            f"({x[bad.any(axis=1)][0, col]})"
+        )
     memberships = [v.membership(x[:, k]) for k, v in enumerate(system.inputs)]
     w = firing_strengths(memberships, system.and_operator)  # (B, N)
     if system.defuzzifier == "weighted_average":
@@ -165,7 +177,9 @@ def evaluate(system: FuzzySystem, x: np.ndarray) -> np.ndarray:
     return _centroid_outputs(system, w)
 
 
-def _weighted_average(system: FuzzySystem, memberships: list[np.ndarray], w: np.ndarray) -> np.ndarray:
+def _weighted_average(
+    system: FuzzySystem, memberships: list[np.ndarray], w: np.ndarray
+) -> np.ndarray:
     n_out = len(system.outputs)
     c = np.asarray(system.consequents, dtype=float)
     if c.ndim == len(system.inputs) + 1:  # shared by the batch: one matrix product
@@ -202,7 +216,9 @@ def _centroid_outputs(system: FuzzySystem, w: np.ndarray) -> np.ndarray:
     return out
 
 
-def centroid(y: np.ndarray, mu: np.ndarray, fallback: float = 0.0, eps: float = 1e-12) -> np.ndarray:
+def centroid(
+    y: np.ndarray, mu: np.ndarray, fallback: float = 0.0, eps: float = 1e-12
+) -> np.ndarray:
     """Centroid of the piecewise-linear sets through ``(y, mu[b])``.
 
     Args:

@@ -1,0 +1,120 @@
+"""The switch between TFLC and OAFLC (Section IV, Fig. 2), as one batched step.
+
+TFLC drives, unless an obstacle is inside the safe zone and also inside the avoiding zone; then
+OAFLC drives, fed with the nearest such obstacle. When no obstacle is in both zones any longer,
+TFLC drives again. At the goal the wheels stop.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fuzzynav.controllers.oaflc import build_oaflc, oaflc_inputs
+from fuzzynav.controllers.obstacles import ObstacleEstimates
+from fuzzynav.controllers.tflc import build_tflc, tflc_inputs
+from fuzzynav.controllers.zones import hull_contains, zone_radii
+from fuzzynav.fis import FuzzySystem, evaluate
+from fuzzynav.params import ControllerLimits, ControllerParams
+
+__all__ = [
+    "MODE_ARRIVED",
+    "MODE_NAMES",
+    "MODE_OAFLC",
+    "MODE_STOP",
+    "MODE_TFLC",
+    "FuzzyNavigator",
+    "NavigatorOutput",
+]
+
+MODE_TFLC, MODE_OAFLC, MODE_ARRIVED, MODE_STOP = 0, 1, 2, 3
+MODE_NAMES = ("TFLC", "OAFLC", "ARRIVED", "STOP")
+
+
+@dataclass(frozen=True)
+class NavigatorOutput:
+    wheel_speeds_mps: np.ndarray  # (B, 2) left, right [m/s]
+    mode: np.ndarray  # (B,) int8, MODE_*
+    obstacle: np.ndarray  # (B,) int, the slot OAFLC avoided, -1 under TFLC
+    in_safe_zone: np.ndarray  # (B, K) bool
+    in_avoiding_zone: np.ndarray  # (B, K) bool
+
+
+@dataclass(frozen=True)
+class FuzzyNavigator:
+    """TFLC + OAFLC + zones for a batch of B controllers (one per episode, or one shared)."""
+
+    params: ControllerParams  # with a B axis, or none (shared by the batch)
+    limits: ControllerLimits
+    robot_radius_m: float = 0.2  # R_p [m]
+    obstacle_radius_max_m: float = 0.8  # R_o: perceived radii are capped at this [m]
+    tflc: FuzzySystem | None = None
+    oaflc: FuzzySystem | None = None
+
+    @staticmethod
+    def create(
+        params: ControllerParams,
+        limits: ControllerLimits,
+        robot_radius_m: float = 0.2,
+        obstacle_radius_max_m: float = 0.8,
+    ) -> FuzzyNavigator:
+        return FuzzyNavigator(
+            params,
+            limits,
+            robot_radius_m,
+            obstacle_radius_max_m,
+            build_tflc(params, limits),
+            build_oaflc(params, limits),
+        )
+
+    def step(
+        self,
+        pose: np.ndarray,
+        speed_mps: np.ndarray,
+        target_xy: np.ndarray,
+        arrived: np.ndarray,
+        obstacles: ObstacleEstimates,
+    ) -> NavigatorOutput:
+        """Wheel speeds for one control step.
+
+        Args:
+            pose: (B, 3) estimated pose x, y [m], theta [rad].
+            speed_mps: (B,) estimated forward speed V_p [m/s].
+            target_xy: (B, 2) the current waypoint [m].
+            arrived: (B,) bool, the goal is reached.
+            obstacles: K perceived obstacle slots.
+        """
+        gamma = np.asarray(self.params.gamma_m, dtype=float)
+        horizon = np.asarray(self.params.horizon_s, dtype=float)
+        if gamma.ndim:
+            gamma, horizon = gamma[:, None], horizon[:, None]  # (B, 1)
+        radius = np.minimum(obstacles.radius_m, self.obstacle_radius_max_m)  # (B, K)
+        obstacle_speed = np.hypot(obstacles.velocity_xy[..., 0], obstacles.velocity_xy[..., 1])
+        v_omax = self.limits.obstacle_speed_max_mps
+        heading = pose[:, None, 2]  # (B, 1)
+        robot_speed = np.maximum(speed_mps, 0.0)[:, None]
+        r1, x, r2 = zone_radii(radius, self.robot_radius_m, gamma, robot_speed, horizon, v_omax)
+        safe = obstacles.valid & hull_contains(
+            obstacles.centre_xy, pose[:, None, :2], heading, r1, x, r2
+        )  # Eqs. (10)-(12)
+        r2_avoid = np.minimum(obstacle_speed, v_omax) * horizon  # Eq. (14)
+        avoid = safe & hull_contains(
+            obstacles.centre_xy, pose[:, None, :2], heading, r1, x, r2_avoid
+        )
+        engaged = avoid.any(axis=1)  # (B,)
+
+        clearance = np.hypot(*(obstacles.centre_xy - pose[:, None, :2]).transpose(2, 0, 1)) - radius
+        nearest = np.argmin(np.where(avoid, clearance, np.inf), axis=1)  # (B,)
+        rows = np.arange(pose.shape[0])
+        wheels = evaluate(self.tflc, tflc_inputs(pose, target_xy))
+        if engaged.any():
+            o_in = oaflc_inputs(
+                pose, obstacles.centre_xy[rows, nearest], obstacles.velocity_xy[rows, nearest]
+            )
+            wheels = np.where(engaged[:, None], evaluate(self.oaflc, o_in), wheels)
+        wheels = np.where(arrived[:, None], 0.0, wheels)
+        mode = np.where(arrived, MODE_ARRIVED, np.where(engaged, MODE_OAFLC, MODE_TFLC))
+        return NavigatorOutput(
+            wheels, mode.astype(np.int8), np.where(engaged, nearest, -1), safe, avoid
+        )
