@@ -1,0 +1,72 @@
+"""Obstacle motion: where each obstacle is at time t, as a closed-form function of time.
+
+Closed form (rather than integrating a velocity each step) keeps motion exact at any control
+period and makes a rollout's obstacle positions independent of how the time axis is sampled.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fuzzynav.sim.world import KIND_CONSTANT_VELOCITY, KIND_PATROL, Obstacles
+
+__all__ = ["ObstacleState", "obstacle_state"]
+
+
+@dataclass(frozen=True)
+class ObstacleState:
+    """The true obstacles at one instant."""
+
+    t_s: float  # time [s]
+    centre_xy: np.ndarray  # (B, K, 2) [m]
+    velocity_xy: np.ndarray  # (B, K, 2) [m/s]
+    radius_m: np.ndarray  # (B, K) [m]
+    active: np.ndarray  # (B, K) bool: valid and already appeared
+
+
+def obstacle_state(obstacles: Obstacles, t_s: float) -> ObstacleState:
+    """Positions, velocities and visibility of every obstacle at time ``t_s``."""
+    elapsed = np.maximum(t_s - obstacles.t_appear_s, 0.0)  # (B, K) [s]
+    active = obstacles.valid & (t_s >= obstacles.t_appear_s)
+    moving = obstacles.kind == KIND_CONSTANT_VELOCITY  # (B, K)
+    centre = obstacles.start_xy + np.where(moving[..., None],
+                                           obstacles.velocity_xy * elapsed[..., None], 0.0)
+    velocity = np.where(moving[..., None], obstacles.velocity_xy, 0.0)
+    patrol = obstacles.kind == KIND_PATROL
+    if patrol.any():
+        p_xy, p_vel = _patrol(obstacles, elapsed)
+        centre = np.where(patrol[..., None], p_xy, centre)
+        velocity = np.where(patrol[..., None], p_vel, velocity)
+    # Before it appears an obstacle is at rest at its start (it is inactive anyway).
+    velocity = np.where(elapsed[..., None] > 0, velocity, 0.0)
+    return ObstacleState(t_s=float(t_s), centre_xy=centre, velocity_xy=velocity,
+                         radius_m=obstacles.radius_m, active=active)
+
+
+def _patrol(obstacles: Obstacles, elapsed_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Position and velocity along each closed patrol polyline after ``elapsed_s`` of walking."""
+    pts = obstacles.patrol_xy  # (B, K, P, 2)
+    n = np.maximum(obstacles.n_patrol, 1)  # (B, K)
+    n_pts = pts.shape[2]
+    idx = np.arange(n_pts)  # (P,)
+    nxt = (idx[None, None, :] + 1) % n[..., None]  # (B, K, P) next point on the closed loop
+    nxt_xy = np.take_along_axis(pts, nxt[..., None], axis=2)  # (B, K, P, 2)
+    seg = nxt_xy - pts  # (B, K, P, 2)
+    in_use = idx[None, None, :] < n[..., None]  # (B, K, P)
+    length = np.where(in_use, np.hypot(seg[..., 0], seg[..., 1]), 0.0)  # (B, K, P) [m]
+    end = np.cumsum(length, axis=2)  # (B, K, P) arc length at each segment's end [m]
+    perimeter = end[..., -1]  # (B, K) [m]
+    safe_perimeter = np.where(perimeter > 0, perimeter, 1.0)
+    s = np.where(perimeter > 0, np.mod(obstacles.speed_mps * elapsed_s, safe_perimeter), 0.0)
+    j = np.minimum(np.sum(end <= s[..., None], axis=2), n - 1)  # (B, K) current segment
+    start = np.take_along_axis(end - length, j[..., None], axis=2)[..., 0]  # (B, K)
+    seg_len = np.take_along_axis(length, j[..., None], axis=2)[..., 0]  # (B, K)
+    p0 = np.take_along_axis(pts, j[..., None, None], axis=2)[:, :, 0]  # (B, K, 2)
+    d = np.take_along_axis(seg, j[..., None, None], axis=2)[:, :, 0]  # (B, K, 2)
+    safe_len = np.where(seg_len > 0, seg_len, 1.0)
+    frac = np.where(seg_len > 0, (s - start) / safe_len, 0.0)
+    xy = p0 + d * frac[..., None]
+    velocity = d / safe_len[..., None] * np.where(seg_len > 0, obstacles.speed_mps, 0.0)[..., None]
+    return xy, velocity
