@@ -41,6 +41,19 @@ class Variable:
     mfs: np.ndarray  # (M, 4) or (B, M, 4) trapezoid breakpoints, see membership.py
     circular: bool = False  # the universe wraps: high is the same point as low
 
+    def __post_init__(self) -> None:
+        _check_variable(self.name, self.universe, self.labels, self.mfs)
+        mfs = np.asarray(self.mfs, dtype=float)
+        if np.isnan(mfs).any():
+            raise ValueError(f"{self.name}: membership breakpoints must not be NaN")
+        bad = np.diff(mfs, axis=-1) < 0  # (B?, M, 3)
+        if bad.any():
+            label = self.labels[int(np.argwhere(bad)[0][-2])]
+            raise ValueError(f"{self.name}.{label}: breakpoints must be ordered a <= b <= c <= d")
+        peaks = 0.5 * (np.clip(mfs[..., 1], -1e300, 1e300) + np.clip(mfs[..., 2], -1e300, 1e300))
+        if not self.circular and (np.diff(peaks, axis=-1) < 0).any():
+            raise ValueError(f"{self.name}: labels must be in linguistic order (peaks increasing)")
+
     @property
     def period(self) -> float | None:
         return self.universe[1] - self.universe[0] if self.circular else None
@@ -64,6 +77,11 @@ class OutputVariable:
     labels: tuple[str, ...]
     mfs: np.ndarray | None = None  # (L, 4), centroid mode only
     resolution: int = 1001  # points of the discretised universe in centroid mode
+
+    def __post_init__(self) -> None:
+        _check_variable(self.name, self.universe, self.labels, self.mfs)
+        if self.resolution < 2:
+            raise ValueError(f"{self.name}.resolution must be >= 2, got {self.resolution}")
 
     def grid(self) -> np.ndarray:
         return np.linspace(self.universe[0], self.universe[1], self.resolution)
@@ -125,6 +143,23 @@ class FuzzySystem:
 
     def fallback_values(self) -> np.ndarray:
         return np.asarray(self.fallback or (0.0,) * len(self.outputs), dtype=float)
+
+
+def _check_variable(
+    name: str, universe: tuple[float, float], labels: tuple[str, ...], mfs: np.ndarray | None
+) -> None:
+    low, high = (float(v) for v in universe)
+    if not (np.isfinite(low) and np.isfinite(high) and low < high):
+        raise ValueError(
+            f"{name}.universe must be finite (low, high) with low < high, got {universe}"
+        )
+    if len(labels) == 0 or len(set(labels)) != len(labels):
+        raise ValueError(f"{name}.labels must be non-empty and distinct, got {labels}")
+    if mfs is not None and np.shape(mfs)[-2:] != (len(labels), 4):
+        raise ValueError(
+            f"{name}: {len(labels)} labels need membership functions of shape "
+            f"(B?, {len(labels)}, 4), got {np.shape(mfs)}"
+        )
 
 
 def firing_strengths(memberships: Sequence[np.ndarray], and_operator: str) -> np.ndarray:
