@@ -46,7 +46,8 @@ class Variable:
         mfs = np.asarray(self.mfs, dtype=float)
         if np.isnan(mfs).any():
             raise ValueError(f"{self.name}: membership breakpoints must not be NaN")
-        bad = np.diff(mfs, axis=-1) < 0  # (B?, M, 3)
+        with np.errstate(invalid="ignore"):  # inf - inf on shoulders is NaN, which is not < 0
+            bad = np.diff(mfs, axis=-1) < 0  # (B?, M, 3)
         if bad.any():
             label = self.labels[int(np.argwhere(bad)[0][-2])]
             raise ValueError(f"{self.name}.{label}: breakpoints must be ordered a <= b <= c <= d")
