@@ -43,29 +43,36 @@ class NavigatorOutput:
 
 @dataclass(frozen=True)
 class FuzzyNavigator:
-    """TFLC + OAFLC + zones for a batch of B controllers (one per episode, or one shared)."""
+    """TFLC + OAFLC + zones for a batch of B controllers (one per episode, or one shared).
 
-    params: ControllerParams  # with a B axis, or none (shared by the batch)
-    limits: ControllerLimits
+    The fuzzy systems and zone parameters may carry a leading B axis (one candidate controller
+    per episode) or none (one controller for the whole batch).
+    """
+
+    tflc: FuzzySystem
+    oaflc: FuzzySystem
+    gamma_m: np.ndarray  # (B?,) safety factor, Eq. (10) [m]
+    horizon_s: np.ndarray  # (B?,) collision prediction time dt, Eqs. (11)-(14) [s]
+    obstacle_speed_max_mps: float = 0.3  # V_omax, Eq. (12) [m/s]
     robot_radius_m: float = 0.2  # R_p [m]
     obstacle_radius_max_m: float = 0.8  # R_o: perceived radii are capped at this [m]
-    tflc: FuzzySystem | None = None
-    oaflc: FuzzySystem | None = None
 
     @staticmethod
-    def create(
+    def from_params(
         params: ControllerParams,
         limits: ControllerLimits,
         robot_radius_m: float = 0.2,
         obstacle_radius_max_m: float = 0.8,
     ) -> FuzzyNavigator:
+        """The navigator of decoded parameters (a batch of them if they carry a P axis)."""
         return FuzzyNavigator(
-            params,
-            limits,
-            robot_radius_m,
-            obstacle_radius_max_m,
-            build_tflc(params, limits),
-            build_oaflc(params, limits),
+            tflc=build_tflc(params, limits),
+            oaflc=build_oaflc(params, limits),
+            gamma_m=np.asarray(params.gamma_m, dtype=float),
+            horizon_s=np.asarray(params.horizon_s, dtype=float),
+            obstacle_speed_max_mps=limits.obstacle_speed_max_mps,
+            robot_radius_m=robot_radius_m,
+            obstacle_radius_max_m=obstacle_radius_max_m,
         )
 
     def step(
@@ -85,13 +92,13 @@ class FuzzyNavigator:
             arrived: (B,) bool, the goal is reached.
             obstacles: K perceived obstacle slots.
         """
-        gamma = np.asarray(self.params.gamma_m, dtype=float)
-        horizon = np.asarray(self.params.horizon_s, dtype=float)
+        gamma = np.asarray(self.gamma_m, dtype=float)
+        horizon = np.asarray(self.horizon_s, dtype=float)
         if gamma.ndim:
             gamma, horizon = gamma[:, None], horizon[:, None]  # (B, 1)
         radius = np.minimum(obstacles.radius_m, self.obstacle_radius_max_m)  # (B, K)
         obstacle_speed = np.hypot(obstacles.velocity_xy[..., 0], obstacles.velocity_xy[..., 1])
-        v_omax = self.limits.obstacle_speed_max_mps
+        v_omax = self.obstacle_speed_max_mps
         heading = pose[:, None, 2]  # (B, 1)
         robot_speed = np.maximum(speed_mps, 0.0)[:, None]
         r1, x, r2 = zone_radii(radius, self.robot_radius_m, gamma, robot_speed, horizon, v_omax)
