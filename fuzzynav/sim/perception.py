@@ -1,0 +1,319 @@
+"""Perception: one lidar scan plus the estimated pose -> K tracked obstacle circles.
+
+This module imports numpy alone: the deployable runtime calls :func:`perceive` on the robot with
+B = 1, exactly as the simulator does for a batch.
+
+Per scan:
+
+1. A beam returns only if its range is finite and in ``[range_min, range_max)``; ``+inf``,
+   ``-inf`` and ``nan`` (REP 117 and driver conventions) are no return.
+2. Returns are projected to the world frame with the ESTIMATED pose (the lidar sits at the
+   robot's centre). Consecutive returns belong to one cluster unless they are farther apart than
+   ``break_distance_m + break_angle_factor * range * angle_step``; up to ``max_gap_beams``
+   missing beams inside a cluster are bridged (dropouts do not split an obstacle). The scan is
+   circular: a cluster may span the last and the first beams.
+3. Clusters are cut into pieces no longer than ``2 * max_radius_m`` (distance from the cluster's
+   first point), so a wall becomes a chain of circles of bounded radius.
+4. Each piece becomes a circle: the half chord ``h`` of its end points (plus half a beam step)
+   and the range ``rho`` of its nearest return give the radius of the circle that a sensor at
+   ``rho + r`` from its centre would see with that chord, ``h = r sqrt(rho^2 + 2 rho r) /
+   (rho + r)`` (solved by fixed-point iteration); the centre lies ``r`` beyond the nearest
+   return along its beam. The K nearest pieces are the detections.
+5. Detections are associated with the previous scan's tracks (fixed K slots) by greedy nearest
+   neighbour within ``gate_m`` of each track's predicted centre.
+6. Velocity is the world-frame difference of a track's centre over the (possibly irregular) time
+   between its scans, smoothed with weight ``max(1 - exp(-dt / tau), 1 / n)`` (a running mean
+   for the first few scans, then an exponential filter). Because centres are in the world frame
+   of the estimated pose, the robot's own motion is already compensated. Pieces of clusters
+   longer than ``structure_extent_m`` (walls, racks) are static structure: velocity zero.
+   Tracks not seen in a scan are dropped.
+
+Shape letters: B episodes, R beams, K track slots.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from fuzzynav.controllers.obstacles import ObstacleEstimates
+
+__all__ = ["Detections", "PerceptionParams", "TrackState", "detect", "perceive"]
+
+
+@dataclass(frozen=True)
+class PerceptionParams:
+    """Constants of the scan-to-obstacles pipeline."""
+
+    n_slots: int = 10  # K, obstacle track slots
+    range_min_m: float = 0.15  # returns below this are invalid [m]
+    range_max_m: float = 12.0  # returns at or beyond this are no return [m]
+    max_gap_beams: int = 2  # missing beams bridged inside one cluster
+    break_distance_m: float = 0.15  # neighbouring returns farther apart start a new cluster [m]
+    break_angle_factor: float = 3.0  # ... plus this many times range * beam step [-]
+    min_radius_m: float = 0.05  # smallest circle fitted to a cluster [m]
+    max_radius_m: float = 0.5  # largest circle; longer clusters become chains [m]
+    structure_extent_m: float = 1.5  # clusters longer than this are static structure [m]
+    gate_m: float = 0.5  # association gate around a track's predicted centre [m]
+    velocity_tau_s: float = 0.5  # time constant of the velocity filter [s]
+    max_speed_mps: float = 2.0  # estimated speeds are clipped to this [m/s]
+
+    def __post_init__(self) -> None:
+        if int(self.n_slots) != self.n_slots or self.n_slots < 1:
+            raise ValueError("perception.n_slots must be an integer >= 1")
+        if int(self.max_gap_beams) != self.max_gap_beams or self.max_gap_beams < 0:
+            raise ValueError("perception.max_gap_beams must be an integer >= 0")
+        for name in ("range_min_m", "break_distance_m", "min_radius_m", "gate_m",
+                     "velocity_tau_s", "max_speed_mps", "structure_extent_m"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"perception.{name} must be > 0")
+        if not self.range_max_m > self.range_min_m:
+            raise ValueError("perception.range_max_m must be greater than range_min_m")
+        if not self.max_radius_m >= self.min_radius_m:
+            raise ValueError("perception.max_radius_m must be >= min_radius_m")
+        if self.break_angle_factor < 0:
+            raise ValueError("perception.break_angle_factor must be >= 0")
+
+
+@dataclass(frozen=True)
+class TrackState:
+    """K obstacle tracks per episode, carried from scan to scan."""
+
+    centre_xy: np.ndarray  # (B, K, 2) world frame [m]
+    radius_m: np.ndarray  # (B, K) [m]
+    velocity_xy: np.ndarray  # (B, K, 2) world frame [m/s]
+    t_last_s: np.ndarray  # (B, K) time of the scan that last updated the track [s]
+    n_updates: np.ndarray  # (B, K) int, scans the track has been seen in
+    structure: np.ndarray  # (B, K) bool, part of a wall or rack (velocity held at zero)
+    valid: np.ndarray  # (B, K) bool
+
+    @staticmethod
+    def empty(batch: int, slots: int) -> TrackState:
+        return TrackState(
+            centre_xy=np.zeros((batch, slots, 2)),
+            radius_m=np.zeros((batch, slots)),
+            velocity_xy=np.zeros((batch, slots, 2)),
+            t_last_s=np.zeros((batch, slots)),
+            n_updates=np.zeros((batch, slots), dtype=np.int64),
+            structure=np.zeros((batch, slots), dtype=bool),
+            valid=np.zeros((batch, slots), dtype=bool),
+        )
+
+    def estimates(self) -> ObstacleEstimates:
+        """The tracks as the controllers' input contract."""
+        v = self.valid
+        return ObstacleEstimates(
+            centre_xy=np.where(v[..., None], self.centre_xy, 0.0),
+            radius_m=np.where(v, self.radius_m, 0.0),
+            velocity_xy=np.where(v[..., None], self.velocity_xy, 0.0),
+            valid=v.copy(),
+        )
+
+
+@dataclass(frozen=True)
+class Detections:
+    """The K nearest circles of one scan, nearest first."""
+
+    centre_xy: np.ndarray  # (B, K, 2) world frame [m]
+    radius_m: np.ndarray  # (B, K) [m]
+    range_m: np.ndarray  # (B, K) range of the nearest return [m]; inf in empty slots
+    structure: np.ndarray  # (B, K) bool
+    valid: np.ndarray  # (B, K) bool
+
+
+def perceive(
+    params: PerceptionParams,
+    state: TrackState,
+    ranges_m: np.ndarray,
+    angles_rad: np.ndarray,
+    est_pose: np.ndarray,
+    t_s: float | np.ndarray,
+) -> tuple[TrackState, ObstacleEstimates]:
+    """Update the tracks with one scan.
+
+    Args:
+        params: pipeline constants; ``params.n_slots`` must equal the state's K.
+        state: tracks after the previous scan (``TrackState.empty`` before the first).
+        ranges_m: (B, R) scan [m]; non-finite or out-of-range entries are no return.
+        angles_rad: (B, R) or (R,) beam angles, counter-clockwise in the body frame [rad].
+        est_pose: (B, 3) estimated pose at the scan, x [m], y [m], theta [rad].
+        t_s: scan time [s], a scalar or (B,); it must increase from scan to scan.
+
+    Returns:
+        (new_state, estimates).
+    """
+    det = detect(params, ranges_m, angles_rad, est_pose)
+    t = np.broadcast_to(np.asarray(t_s, dtype=float), (est_pose.shape[0],))
+    new = _associate(params, state, det, t)
+    return new, new.estimates()
+
+
+def detect(params: PerceptionParams, ranges_m: np.ndarray, angles_rad: np.ndarray,
+           est_pose: np.ndarray) -> Detections:
+    """Steps 1-4 of the module docstring: the K nearest circles of one scan."""
+    batch, n_beams = ranges_m.shape
+    k_slots = int(params.n_slots)
+    angles = np.broadcast_to(angles_rad, (batch, n_beams))
+    with np.errstate(invalid="ignore"):
+        valid = np.isfinite(ranges_m) & (ranges_m >= params.range_min_m) & (
+            ranges_m < params.range_max_m)  # (B, R)
+    r = np.where(valid, ranges_m, 0.0)
+    phi = est_pose[:, 2:3] + angles  # (B, R) world-frame beam direction [rad]
+    px = est_pose[:, 0:1] + r * np.cos(phi)  # (B, R) world-frame return [m]
+    py = est_pose[:, 1:2] + r * np.sin(phi)
+    step = 2.0 * math.pi / n_beams  # nominal beam step [rad]
+
+    # Step 2: link each return to the previous return within max_gap_beams + 1 beams.
+    prev = np.full((batch, n_beams), -1)
+    for s in range(params.max_gap_beams + 1, 0, -1):  # nearest predecessor wins: it is last
+        cand = np.roll(valid, s, axis=1)
+        prev = np.where(cand, (np.arange(n_beams) - s) % n_beams, prev)
+    has_prev = valid & (prev >= 0) & (prev != np.arange(n_beams))
+    j = np.maximum(prev, 0)
+    pj_x = np.take_along_axis(px, j, axis=1)
+    pj_y = np.take_along_axis(py, j, axis=1)
+    rj = np.take_along_axis(r, j, axis=1)
+    dang = np.abs((angles - np.take_along_axis(angles, j, axis=1) + math.pi)
+                  % (2.0 * math.pi) - math.pi)  # (B, R) [rad]
+    limit = params.break_distance_m + params.break_angle_factor * np.minimum(r, rj) * dang
+    link = has_prev & (dang <= (params.max_gap_beams + 1.5) * step) & (
+        np.hypot(px - pj_x, py - pj_y) <= limit)
+    start = valid & ~link  # (B, R) first return of a cluster
+
+    # Rotate each scan to begin at a cluster start so that clusters are contiguous runs.
+    shift = np.where(start.any(axis=1), np.argmax(start, axis=1), 0)  # (B,)
+    order = (np.arange(n_beams)[None, :] + shift[:, None]) % n_beams  # (B, R)
+    valid_o = np.take_along_axis(valid, order, axis=1)
+    start_o = np.take_along_axis(start, order, axis=1)
+    first_valid = np.argmax(valid_o, axis=1)
+    start_o[np.arange(batch), first_valid] |= valid_o[np.arange(batch), first_valid]  # rings
+
+    empty = Detections(centre_xy=np.zeros((batch, k_slots, 2)), radius_m=np.zeros((batch, k_slots)),
+                       range_m=np.full((batch, k_slots), np.inf),
+                       structure=np.zeros((batch, k_slots), bool),
+                       valid=np.zeros((batch, k_slots), bool))
+    if not valid_o.any():
+        return empty
+    sel = valid_o  # flatten the returns in scan order, episode-major
+    ep = np.broadcast_to(np.arange(batch)[:, None], (batch, n_beams))[sel]  # (n,)
+    fr = np.take_along_axis(r, order, axis=1)[sel]
+    fx = np.take_along_axis(px, order, axis=1)[sel]
+    fy = np.take_along_axis(py, order, axis=1)[sel]
+    fstart = start_o[sel]
+    n = fr.shape[0]
+    cluster = np.cumsum(fstart) - 1  # (n,)
+    c_first = np.flatnonzero(fstart)  # (C,)
+
+    # Step 3: pieces of at most 2 * max_radius from the cluster's first point (made monotone).
+    d0 = np.hypot(fx - fx[c_first][cluster], fy - fy[c_first][cluster])
+    big = 4.0 * params.range_max_m + 1.0
+    reach = np.maximum.accumulate(d0 + cluster * big) - cluster * big  # (n,)
+    c_last = np.append(c_first[1:], n) - 1
+    extent = reach[c_last]  # (C,) [m]
+    piece_no = np.floor(reach / (2.0 * params.max_radius_m))
+    p_start = fstart.copy()
+    p_start[1:] |= piece_no[1:] != piece_no[:-1]
+    p_first = np.flatnonzero(p_start)  # (Q,)
+    p_last = np.append(p_first[1:], n) - 1
+    piece = np.cumsum(p_start) - 1  # (n,)
+
+    # Step 4: a circle per piece.
+    rho = np.minimum.reduceat(fr, p_first)  # (Q,) [m]
+    idx = np.arange(n)
+    near = np.minimum.reduceat(np.where(fr == rho[piece], idx, n), p_first)  # (Q,)
+    ex0, ey0 = est_pose[ep[near], 0], est_pose[ep[near], 1]  # sensor position
+    ux, uy = (fx[near] - ex0) / rho, (fy[near] - ey0) / rho
+    h = 0.5 * np.hypot(fx[p_last] - fx[p_first], fy[p_last] - fy[p_first]) + 0.5 * rho * step
+    rad = np.clip(h, params.min_radius_m, params.max_radius_m)
+    for _ in range(3):
+        rad = h * (rho + rad) / np.sqrt(rho * rho + 2.0 * rho * rad)
+    rad = np.clip(rad, params.min_radius_m, params.max_radius_m)
+    cx, cy = fx[near] + rad * ux, fy[near] + rad * uy
+    struct = extent[cluster[p_first]] > params.structure_extent_m
+
+    # The K nearest pieces of each episode, nearest first (stable: scan order breaks ties).
+    q_ep = ep[p_first]  # (Q,)
+    counts = np.bincount(q_ep, minlength=batch)
+    offset = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    local = np.arange(q_ep.shape[0]) - offset[q_ep]
+    width = max(int(counts.max()), k_slots)
+    dist = np.full((batch, width), np.inf)
+    dist[q_ep, local] = rho
+    glob = np.zeros((batch, width), dtype=np.int64)
+    glob[q_ep, local] = np.arange(q_ep.shape[0])
+    pick = np.argsort(dist, axis=1, kind="stable")[:, :k_slots]  # (B, K)
+    ok = np.isfinite(np.take_along_axis(dist, pick, axis=1))
+    g = np.take_along_axis(glob, pick, axis=1)
+    return Detections(
+        centre_xy=np.where(ok[..., None], np.stack([cx[g], cy[g]], axis=-1), 0.0),
+        radius_m=np.where(ok, rad[g], 0.0),
+        range_m=np.where(ok, rho[g], np.inf),
+        structure=ok & struct[g],
+        valid=ok,
+    )
+
+
+def _associate(params: PerceptionParams, state: TrackState, det: Detections,
+               t: np.ndarray) -> TrackState:
+    """Steps 5-6: match detections to tracks, update slots and velocities."""
+    batch, k = det.valid.shape
+    if state.valid.shape != (batch, k):
+        raise ValueError(f"perception state has shape {state.valid.shape}, scan needs {(batch, k)}")
+    rows = np.arange(batch)
+    dt_track = t[:, None] - state.t_last_s  # (B, K) [s]
+    predicted = state.centre_xy + state.velocity_xy * np.maximum(dt_track, 0.0)[..., None]
+    diff = predicted[:, :, None, :] - det.centre_xy[:, None, :, :]  # (B, K tracks, K dets, 2)
+    cost = np.hypot(diff[..., 0], diff[..., 1])
+    allowed = state.valid[:, :, None] & det.valid[:, None, :] & (cost <= params.gate_m)
+    cost = np.where(allowed, cost, np.inf)
+    track_of_det = np.full((batch, k), -1)  # (B, K dets)
+    for _ in range(k):
+        flat = cost.reshape(batch, k * k)
+        best = np.argmin(flat, axis=1)
+        ok = np.isfinite(flat[rows, best])
+        if not ok.any():
+            break
+        ti, di = best // k, best % k
+        track_of_det[rows[ok], di[ok]] = ti[ok]
+        cost[rows[ok], ti[ok], :] = np.inf
+        cost[rows[ok], :, di[ok]] = np.inf
+
+    matched = track_of_det >= 0  # (B, K dets)
+    taken = np.zeros((batch, k), dtype=bool)  # slots kept by matched tracks
+    taken[np.nonzero(matched)[0], track_of_det[matched]] = True
+    free_order = np.argsort(taken, axis=1, kind="stable")  # free slots first, in slot order
+    new_det = det.valid & ~matched
+    new_rank = np.cumsum(new_det, axis=1) - 1
+    slot = np.where(matched, track_of_det,
+                    np.take_along_axis(free_order, np.maximum(new_rank, 0), axis=1))  # (B, K)
+
+    ti = np.maximum(track_of_det, 0)
+    old_c = state.centre_xy[rows[:, None], ti]  # (B, K dets, 2)
+    old_v = state.velocity_xy[rows[:, None], ti]
+    old_n = state.n_updates[rows[:, None], ti]
+    dt = t[:, None] - state.t_last_s[rows[:, None], ti]  # (B, K dets) [s]
+    positive = matched & (dt > 0)
+    dt_safe = np.where(positive, dt, 1.0)
+    v_raw = (det.centre_xy - old_c) / dt_safe[..., None]
+    alpha = np.maximum(1.0 - np.exp(-dt_safe / params.velocity_tau_s),
+                       1.0 / np.maximum(old_n, 1))
+    v = np.where(positive[..., None], old_v + alpha[..., None] * (v_raw - old_v),
+                 np.where(matched[..., None], old_v, 0.0))
+    speed = np.hypot(v[..., 0], v[..., 1])
+    v = v * np.minimum(1.0, params.max_speed_mps / np.maximum(speed, 1e-300))[..., None]
+    v = np.where(det.structure[..., None], 0.0, v)
+    n_upd = np.where(matched, old_n + 1, 1)
+
+    out = TrackState.empty(batch, k)
+    b_idx, d_idx = np.nonzero(det.valid)
+    s_idx = slot[b_idx, d_idx]
+    out.centre_xy[b_idx, s_idx] = det.centre_xy[b_idx, d_idx]
+    out.radius_m[b_idx, s_idx] = det.radius_m[b_idx, d_idx]
+    out.velocity_xy[b_idx, s_idx] = v[b_idx, d_idx]
+    out.t_last_s[b_idx, s_idx] = t[b_idx]
+    out.n_updates[b_idx, s_idx] = n_upd[b_idx, d_idx]
+    out.structure[b_idx, s_idx] = det.structure[b_idx, d_idx]
+    out.valid[b_idx, s_idx] = True
+    return out

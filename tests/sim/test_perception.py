@@ -1,0 +1,220 @@
+"""Perception: the vectorised pipeline equals a per-episode plain-loop reference, and it finds,
+sizes and tracks obstacles."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from fuzzynav.robot import LidarParams
+from fuzzynav.sim.lidar import beam_angles, cast_rays, scan
+from fuzzynav.sim.perception import PerceptionParams, TrackState, detect, perceive
+from fuzzynav.sim.world import rectangles_to_segments
+
+P = PerceptionParams(n_slots=3)
+
+
+def _loop_detect(p: PerceptionParams, ranges, angles, pose):
+    """One episode, one beam at a time."""
+    n_beams = len(ranges)
+    step = 2 * math.pi / n_beams
+    x0, y0, th = (float(v) for v in pose)
+    ok = [math.isfinite(r) and p.range_min_m <= r < p.range_max_m for r in ranges]
+    pts = [(x0 + r * math.cos(th + a), y0 + r * math.sin(th + a)) if o else None
+           for r, a, o in zip(ranges, angles, ok, strict=True)]
+
+    def linked(i):
+        for s in range(1, p.max_gap_beams + 2):
+            j = (i - s) % n_beams
+            if j == i:
+                return False
+            if ok[j]:
+                dang = abs((angles[i] - angles[j] + math.pi) % (2 * math.pi) - math.pi)
+                if dang > (p.max_gap_beams + 1.5) * step:
+                    return False
+                dist = math.hypot(pts[i][0] - pts[j][0], pts[i][1] - pts[j][1])
+                lim = p.break_distance_m + p.break_angle_factor * min(ranges[i], ranges[j]) * dang
+                return dist <= lim
+        return False
+
+    starts = [i for i in range(n_beams) if ok[i] and not linked(i)]
+    first = starts[0] if starts else 0
+    clusters, current = [], None
+    for m in range(n_beams):
+        i = (first + m) % n_beams
+        if not ok[i]:
+            continue
+        if current is None or i in starts:
+            current = []
+            clusters.append(current)
+        current.append(i)
+    pieces = []
+    for cl in clusters:
+        fx, fy = pts[cl[0]]
+        reach, numbers = 0.0, []
+        for i in cl:
+            reach = max(reach, math.hypot(pts[i][0] - fx, pts[i][1] - fy))
+            numbers.append(math.floor(reach / (2 * p.max_radius_m)))
+        structure = reach > p.structure_extent_m
+        piece = [cl[0]]
+        for a in range(1, len(cl)):
+            if numbers[a] != numbers[a - 1]:
+                pieces.append((piece, structure))
+                piece = []
+            piece.append(cl[a])
+        pieces.append((piece, structure))
+    circles = []
+    for piece, structure in pieces:
+        near = min(piece, key=lambda i: (ranges[i], piece.index(i)))
+        rho = ranges[near]
+        (ax, ay), (bx, by) = pts[piece[0]], pts[piece[-1]]
+        h = 0.5 * math.hypot(bx - ax, by - ay) + 0.5 * rho * step
+        rad = min(max(h, p.min_radius_m), p.max_radius_m)
+        for _ in range(3):
+            rad = h * (rho + rad) / math.sqrt(rho * rho + 2 * rho * rad)
+        rad = min(max(rad, p.min_radius_m), p.max_radius_m)
+        ux, uy = (pts[near][0] - x0) / rho, (pts[near][1] - y0) / rho
+        circles.append((rho, (pts[near][0] + rad * ux, pts[near][1] + rad * uy), rad, structure))
+    circles = sorted(circles, key=lambda c: c[0])[: p.n_slots]  # sorted() is stable
+    return circles
+
+
+def _loop_associate(p: PerceptionParams, tracks, circles, t):
+    """tracks: list of K dicts or None; returns the new list."""
+    k = p.n_slots
+    pairs = []
+    for ti, tr in enumerate(tracks):
+        if tr is None:
+            continue
+        dt = max(t - tr["t"], 0.0)
+        pred = (tr["c"][0] + tr["v"][0] * dt, tr["c"][1] + tr["v"][1] * dt)
+        for di, c in enumerate(circles):
+            cost = math.hypot(pred[0] - c[1][0], pred[1] - c[1][1])
+            if cost <= p.gate_m:
+                pairs.append((cost, ti * k + di, ti, di))
+    match, used_t, used_d = {}, set(), set()
+    for _, _, ti, di in sorted(pairs):
+        if ti not in used_t and di not in used_d:
+            match[di] = ti
+            used_t.add(ti)
+            used_d.add(di)
+    free = [s for s in range(k) if s not in used_t]
+    out = [None] * k
+    for di, (_, centre, rad, structure) in enumerate(circles):
+        if di in match:
+            tr = tracks[match[di]]
+            slot, dt = match[di], t - tr["t"]
+            v = tr["v"]
+            if dt > 0:
+                alpha = max(1 - math.exp(-dt / p.velocity_tau_s), 1 / max(tr["n"], 1))
+                v = tuple(v[a] + alpha * ((centre[a] - tr["c"][a]) / dt - v[a]) for a in (0, 1))
+            speed = math.hypot(*v)
+            if speed > p.max_speed_mps:
+                v = (v[0] * p.max_speed_mps / speed, v[1] * p.max_speed_mps / speed)
+            n = tr["n"] + 1
+        else:
+            slot, v, n = free.pop(0), (0.0, 0.0), 1
+        if structure:
+            v = (0.0, 0.0)
+        out[slot] = {"c": centre, "r": rad, "v": v, "t": t, "n": n, "s": structure}
+    return out
+
+
+def _scene(rng, batch, t):
+    """A room with a pillar and three moving discs; poses drift with time."""
+    room = rectangles_to_segments(np.array([[-4.0, -3.0, 5.0, 4.0], [2.0, 2.0, 2.6, 2.6]]))
+    walls = np.broadcast_to(room, (batch, 8, 2, 2))
+    base = np.array([[1.5, 0.0], [-1.5, 1.0], [0.0, -1.8]])
+    vel = np.array([[0.0, 0.3], [0.25, 0.0], [-0.2, 0.1]])
+    offs = np.linspace(0.0, 0.5, batch)[:, None, None]
+    centre = base[None] + offs + vel[None] * t
+    radius = np.broadcast_to(np.array([0.25, 0.3, 0.2]), (batch, 3))
+    pose = np.column_stack([0.1 * t + np.linspace(0, 0.3, batch), np.zeros(batch),
+                            0.2 * t + np.linspace(-1, 1, batch)])
+    return pose, walls, np.ones((batch, 8), bool), centre, radius, np.ones((batch, 3), bool)
+
+
+def _run_both(params, batch=4, n_beams=64, steps=6, noisy=True):
+    lidar = LidarParams(n_beams=n_beams, dropout_prob=0.05)
+    angles = beam_angles(lidar)
+    rng = np.random.default_rng(5)
+    state = TrackState.empty(batch, params.n_slots)
+    loops = [[None] * params.n_slots for _ in range(batch)]
+    times = np.cumsum(rng.uniform(0.05, 0.2, steps))  # irregular scan intervals
+    for t in times:
+        pose, *rest = _scene(rng, batch, t)
+        ranges = scan(lidar, cast_rays(pose, angles, *rest), rng if noisy else None)
+        ranges[0, 3] = np.nan  # a driver's invalid reading
+        state, est = perceive(params, state, ranges, angles, pose, t)
+        for b in range(batch):
+            circles = _loop_detect(params, list(ranges[b]), list(angles), pose[b])
+            loops[b] = _loop_associate(params, loops[b], circles, float(t))
+            for s, tr in enumerate(loops[b]):
+                assert est.valid[b, s] == (tr is not None)
+                if tr is None:
+                    continue
+                np.testing.assert_allclose(est.centre_xy[b, s], tr["c"], atol=1e-9)
+                np.testing.assert_allclose(est.radius_m[b, s], tr["r"], atol=1e-9)
+                np.testing.assert_allclose(est.velocity_xy[b, s], tr["v"], atol=1e-9)
+                assert state.n_updates[b, s] == tr["n"]
+                assert state.structure[b, s] == tr["s"]
+    return state
+
+
+def test_perceive_equals_loop_reference():
+    state = _run_both(P)
+    assert state.valid.sum() >= 4 and (state.n_updates > 1).any()
+
+
+def test_perceive_equals_loop_reference_more_slots_and_beams():
+    state = _run_both(PerceptionParams(n_slots=8, max_gap_beams=1), n_beams=120, steps=4)
+    assert state.structure.any() and (~state.structure & state.valid).any()
+
+
+def test_detects_single_disc_centre_radius_and_velocity():
+    lidar = LidarParams(n_beams=400, range_noise_std_m=0.0)
+    angles = beam_angles(lidar)
+    params = PerceptionParams(n_slots=3)
+    state = TrackState.empty(1, 3)
+    empty_walls, no_walls = np.zeros((1, 0, 2, 2)), np.zeros((1, 0), bool)
+    for k in range(12):
+        t = 0.1 * k
+        pose = np.array([[0.05 * k, 0.0, 0.3]])  # the robot drives and turns a little
+        centre = np.array([[[2.0, 0.5 + 0.3 * t]]])  # 0.3 m/s across
+        ranges = scan(lidar, cast_rays(pose, angles, empty_walls, no_walls, centre,
+                                       np.array([[0.3]]), np.ones((1, 1), bool)), None)
+        state, est = perceive(params, state, ranges, angles, pose, t)
+    slot = int(np.argmax(est.valid[0]))
+    assert est.valid[0].sum() == 1
+    np.testing.assert_allclose(est.centre_xy[0, slot], centre[0, 0], atol=0.02)
+    np.testing.assert_allclose(est.radius_m[0, slot], 0.3, atol=0.03)
+    np.testing.assert_allclose(est.velocity_xy[0, slot], [0.0, 0.3], atol=0.03)
+
+
+def test_no_returns_and_invalid_values():
+    params = PerceptionParams(n_slots=3)
+    ranges = np.array([[np.inf, -np.inf, np.nan, 0.05, 12.0, 50.0, np.inf, np.inf]] * 2)
+    state, est = perceive(params, TrackState.empty(2, 3), ranges, beam_angles(LidarParams(8)),
+                          np.zeros((2, 3)), 0.0)
+    assert not est.valid.any() and not state.valid.any()
+    det = detect(params, ranges, beam_angles(LidarParams(8)), np.zeros((2, 3)))
+    assert np.all(np.isinf(det.range_m))
+
+
+def test_wall_becomes_chain_of_bounded_static_circles():
+    lidar = LidarParams(n_beams=200, range_noise_std_m=0.0)
+    angles = beam_angles(lidar)
+    params = PerceptionParams(n_slots=10, max_radius_m=0.4)
+    walls = np.array([[[[1.0, -3.0], [1.0, 3.0]]]])  # a 6 m wall 1 m ahead
+    state = TrackState.empty(1, 10)
+    for k in range(3):
+        pose = np.array([[0.02 * k, 0.0, 0.0]])
+        ranges = scan(lidar, cast_rays(pose, angles, walls, np.ones((1, 1), bool),
+                                       np.zeros((1, 0, 2)), np.zeros((1, 0)),
+                                       np.zeros((1, 0), bool)), None)
+        state, est = perceive(params, state, ranges, angles, pose, 0.1 * k)
+    assert est.valid.sum() >= 5
+    assert np.all(est.radius_m[est.valid] <= 0.4)
+    assert np.all(est.velocity_xy == 0.0)
+    assert np.all(est.centre_xy[est.valid][:, 0] >= 1.0)  # circles sit on or behind the wall
