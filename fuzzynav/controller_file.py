@@ -1,0 +1,541 @@
+"""The deployable controller file: a versioned JSON of both fuzzy systems and what they expect.
+
+The format is documented in ``docs/controller-format.md``. Loading validates the schema and every
+rule-table invariant (coverage, ordering, completeness, limits, and, where the file declares them,
+mirror symmetry and the TFLC's steering sense, stop at zero distance and monotonicity in the
+distance); any violation is a :class:`ControllerFileError` naming the field. Plain JSON only: no
+pickle, no eval. Imports numpy alone, so the runtime on the robot can use it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fuzzynav.controllers.navigator import FuzzyNavigator
+from fuzzynav.fis import FuzzySystem, OutputVariable, Variable, evaluate, mf_kind
+from fuzzynav.params import ControllerLimits, ControllerParams, ParamCodec
+from fuzzynav.robot import LidarParams, RobotParams
+
+__all__ = [
+    "FORMAT",
+    "VERSION",
+    "ControllerFile",
+    "ControllerFileError",
+    "NavigationParams",
+    "load_controller",
+    "save_controller",
+]
+
+FORMAT = "fuzzynav-controller"
+VERSION = 1
+_POINTS_OF_KIND = {"triangle": 3, "trapezoid": 4, "left_shoulder": 2, "right_shoulder": 2}
+_TOL = 1e-9  # slack of the numerical invariant checks [m/s]
+
+
+class ControllerFileError(ValueError):
+    """A controller file that cannot be used; the message names the field."""
+
+
+@dataclass(frozen=True)
+class NavigationParams:
+    """Route following and the zones of Eqs. (10)-(15)."""
+
+    waypoint_reach_m: float = 0.3  # an intermediate waypoint counts as passed within this [m]
+    goal_tolerance_m: float = 0.15  # the goal counts as reached within this [m]
+    gamma_m: float = 0.2  # safety factor gamma, Eq. (10) [m]
+    horizon_s: float = 2.0  # collision prediction time dt, Eqs. (11)-(14) [s]
+    obstacle_speed_max_mps: float = 0.3  # V_omax, Eq. (12) [m/s]
+    obstacle_radius_max_m: float = 0.8  # R_o: perceived radii are capped at this [m]
+
+
+@dataclass(frozen=True)
+class ControllerFile:
+    """Everything the runtime needs, and where it came from."""
+
+    robot: RobotParams
+    lidar: LidarParams
+    navigation: NavigationParams
+    tflc: FuzzySystem
+    oaflc: FuzzySystem
+    perception: dict[str, Any] = field(default_factory=dict)  # fuzzynav.sim.perception params
+    symmetric: bool = True  # the file claims left/right mirror symmetry; loading checks it
+    provenance: dict[str, Any] = field(default_factory=dict)  # config, seed, metrics, versions
+
+    def navigator(self) -> FuzzyNavigator:
+        """The batched navigator of this controller (shared by any batch size)."""
+        nav = self.navigation
+        return FuzzyNavigator(
+            tflc=self.tflc,
+            oaflc=self.oaflc,
+            gamma_m=np.asarray(nav.gamma_m),
+            horizon_s=np.asarray(nav.horizon_s),
+            obstacle_speed_max_mps=nav.obstacle_speed_max_mps,
+            robot_radius_m=self.robot.radius_m,
+            obstacle_radius_max_m=nav.obstacle_radius_max_m,
+        )
+
+    @staticmethod
+    def from_params(
+        params: ControllerParams,
+        limits: ControllerLimits,
+        robot: RobotParams | None = None,
+        lidar: LidarParams | None = None,
+        navigation: NavigationParams | None = None,
+        perception: dict[str, Any] | None = None,
+        provenance: dict[str, Any] | None = None,
+    ) -> ControllerFile:
+        """A file for one decoded controller (no batch axis); its unit vector goes in provenance."""
+        from fuzzynav.controllers.oaflc import build_oaflc
+        from fuzzynav.controllers.tflc import build_tflc
+
+        codec = ParamCodec(limits)
+        nav = navigation or NavigationParams()
+        nav = NavigationParams(
+            **{
+                **asdict(nav),
+                "gamma_m": float(params.gamma_m),
+                "horizon_s": float(params.horizon_s),
+                "obstacle_speed_max_mps": limits.obstacle_speed_max_mps,
+            }
+        )
+        prov = dict(provenance or {})
+        prov["parameters"] = {
+            "limits": _jsonable(asdict(limits)),
+            "names": list(codec.names),
+            "unit_vector": codec.encode(params).tolist(),
+        }
+        return ControllerFile(
+            robot or RobotParams(),
+            lidar or LidarParams(),
+            nav,
+            build_tflc(params, limits),
+            build_oaflc(params, limits),
+            dict(perception or {}),
+            True,
+            prov,
+        )
+
+
+# -- writing ---------------------------------------------------------------------------------
+
+
+def save_controller(path: str | Path, ctrl: ControllerFile) -> None:
+    """Write ``ctrl`` as JSON (after checking that it would load)."""
+    doc = to_document(ctrl)
+    from_document(doc)  # refuse to write what could not be read back
+    Path(path).write_text(json.dumps(doc, indent=1) + "\n")
+
+
+def to_document(ctrl: ControllerFile) -> dict[str, Any]:
+    return {
+        "format": FORMAT,
+        "version": VERSION,
+        "robot": asdict(ctrl.robot),
+        "lidar": asdict(ctrl.lidar),
+        "perception": _jsonable(ctrl.perception),
+        "navigation": asdict(ctrl.navigation),
+        "symmetric": ctrl.symmetric,
+        "tflc": _system_document(ctrl.tflc),
+        "oaflc": _system_document(ctrl.oaflc),
+        "provenance": _jsonable(ctrl.provenance),
+    }
+
+
+def _system_document(system: FuzzySystem) -> dict[str, Any]:
+    inputs = []
+    for v in system.inputs:
+        labels = []
+        for name, abcd in zip(v.labels, np.asarray(v.mfs), strict=True):
+            kind = mf_kind(abcd)
+            a, b, c, d = (float(x) for x in abcd)
+            points = {
+                "triangle": [a, b, d],
+                "trapezoid": [a, b, c, d],
+                "left_shoulder": [c, d],
+                "right_shoulder": [a, b],
+            }[kind]
+            labels.append({"name": name, "kind": kind, "points": points})
+        inputs.append(
+            {"name": v.name, "universe": list(v.universe), "circular": v.circular, "labels": labels}
+        )
+    outputs = [
+        {"name": o.name, "universe": list(o.universe), "labels": list(o.labels)}
+        for o in system.outputs
+    ]
+    table = np.asarray(system.consequents, dtype=float).reshape(len(system.outputs), -1)
+    combos = np.array(
+        np.unravel_index(np.arange(system.n_rules), [len(v.labels) for v in system.inputs])
+    ).T
+    rules = []
+    for n, combo in enumerate(combos):
+        then = {o.name: float(table[k, n]) for k, o in enumerate(system.outputs)}
+        rules.append(
+            {
+                "if": {v.name: v.labels[i] for v, i in zip(system.inputs, combo, strict=True)},
+                "then": then,
+                "labels": {o.name: _nearest_label(o, then[o.name]) for o in system.outputs},
+            }
+        )
+    return {
+        "name": system.name,
+        "and": system.and_operator,
+        "defuzzifier": system.defuzzifier,
+        "inputs": inputs,
+        "outputs": outputs,
+        "rules": rules,
+    }
+
+
+def _nearest_label(output: OutputVariable, value: float) -> str:
+    """The output label whose evenly spaced singleton is nearest ``value`` (for reading)."""
+    low, high = output.universe
+    k = round((value - low) / (high - low) * (len(output.labels) - 1))
+    return output.labels[int(min(max(k, 0), len(output.labels) - 1))]
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+# -- reading ---------------------------------------------------------------------------------
+
+
+def load_controller(path: str | Path) -> ControllerFile:
+    """Read and validate a controller file."""
+    try:
+        text = Path(path).read_text()
+    except OSError as exc:
+        raise ControllerFileError(f"cannot read controller file {path}: {exc}") from exc
+    try:
+        doc = json.loads(text, parse_constant=_refuse_constant)
+    except json.JSONDecodeError as exc:
+        raise ControllerFileError(f"{path}: not valid JSON: {exc}") from exc
+    return from_document(doc)
+
+
+def _refuse_constant(name: str) -> None:
+    raise ControllerFileError(f"{name} is not allowed in a controller file (values must be finite)")
+
+
+def from_document(doc: Any) -> ControllerFile:
+    """Validate a parsed document and build the controller."""
+    _expect(isinstance(doc, dict), "", "the document must be a JSON object")
+    _expect(doc.get("format") == FORMAT, "format", f"must be {FORMAT!r}, got {doc.get('format')!r}")
+    _expect(
+        doc.get("version") == VERSION,
+        "version",
+        f"unknown version {doc.get('version')!r}; this fuzzynav reads version {VERSION}",
+    )
+    known = {
+        "format",
+        "version",
+        "robot",
+        "lidar",
+        "perception",
+        "navigation",
+        "symmetric",
+        "tflc",
+        "oaflc",
+        "provenance",
+    }
+    _no_unknown(doc, known, "")
+    for key in ("robot", "lidar", "navigation", "tflc", "oaflc"):
+        _expect(key in doc, key, "is missing")
+    robot = _dataclass_from(RobotParams, doc["robot"], "robot")
+    lidar = _dataclass_from(LidarParams, doc["lidar"], "lidar")
+    navigation = _dataclass_from(NavigationParams, doc["navigation"], "navigation")
+    for f in fields(NavigationParams):
+        _expect(getattr(navigation, f.name) > 0, f"navigation.{f.name}", "must be > 0")
+    perception = doc.get("perception", {})
+    _expect(isinstance(perception, dict), "perception", "must be an object")
+    symmetric = doc.get("symmetric", True)
+    _expect(isinstance(symmetric, bool), "symmetric", "must be true or false")
+    provenance = doc.get("provenance", {})
+    _expect(isinstance(provenance, dict), "provenance", "must be an object")
+    tflc = _system_from(doc["tflc"], "tflc", ("error_angle", "distance"))
+    oaflc = _system_from(
+        doc["oaflc"], "oaflc", ("obstacle_speed", "relative_position", "deflection")
+    )
+    ctrl = ControllerFile(robot, lidar, navigation, tflc, oaflc, perception, symmetric, provenance)
+    check_invariants(ctrl)
+    return ctrl
+
+
+def _expect(ok: bool, where: str, message: str) -> None:
+    if not ok:
+        raise ControllerFileError(f"{where}: {message}" if where else message)
+
+
+def _no_unknown(obj: dict, known: set[str], where: str) -> None:
+    unknown = sorted(set(obj) - known)
+    _expect(
+        not unknown,
+        where + unknown[0] if unknown else where,
+        f"unknown key (allowed: {', '.join(sorted(known))})",
+    )
+
+
+def _number(value: Any, where: str) -> float:
+    _expect(
+        isinstance(value, int | float) and not isinstance(value, bool),
+        where,
+        f"must be a number, got {value!r}",
+    )
+    _expect(math.isfinite(value), where, f"must be finite, got {value!r}")
+    return float(value)
+
+
+def _dataclass_from(cls: type, obj: Any, where: str) -> Any:
+    _expect(isinstance(obj, dict), where, "must be an object")
+    names = {f.name for f in fields(cls)}
+    _no_unknown(obj, names, where + ".")
+    values = {}
+    for f in fields(cls):
+        if f.name in obj:
+            v = obj[f.name]
+            values[f.name] = (
+                int(_number(v, f"{where}.{f.name}"))
+                if f.type in ("int", int)
+                else _number(v, f"{where}.{f.name}")
+            )
+    try:
+        return cls(**values)
+    except ValueError as exc:
+        raise ControllerFileError(str(exc)) from exc
+
+
+def _system_from(obj: Any, where: str, input_names: tuple[str, ...]) -> FuzzySystem:
+    _expect(isinstance(obj, dict), where, "must be an object")
+    _no_unknown(obj, {"name", "and", "defuzzifier", "inputs", "outputs", "rules"}, where + ".")
+    _expect(
+        obj.get("and", "product") in ("product", "min"),
+        f"{where}.and",
+        "must be 'product' or 'min'",
+    )
+    _expect(
+        obj.get("defuzzifier", "weighted_average") == "weighted_average",
+        f"{where}.defuzzifier",
+        "the runtime evaluates 'weighted_average' controllers",
+    )
+    raw_inputs = obj.get("inputs")
+    _expect(
+        isinstance(raw_inputs, list)
+        and [i.get("name") if isinstance(i, dict) else None for i in raw_inputs]
+        == list(input_names),
+        f"{where}.inputs",
+        f"must be a list of the variables {list(input_names)} in this order",
+    )
+    inputs = tuple(_variable_from(v, f"{where}.inputs.{v['name']}") for v in raw_inputs)
+    raw_outputs = obj.get("outputs")
+    _expect(
+        isinstance(raw_outputs, list)
+        and [o.get("name") if isinstance(o, dict) else None for o in raw_outputs] == ["LV", "RV"],
+        f"{where}.outputs",
+        "must be the list of the variables LV, RV",
+    )
+    outputs = []
+    for o in raw_outputs:
+        w = f"{where}.outputs.{o['name']}"
+        _no_unknown(o, {"name", "universe", "labels"}, w + ".")
+        uni = o.get("universe")
+        _expect(isinstance(uni, list) and len(uni) == 2, f"{w}.universe", "must be [low, high]")
+        labels = o.get("labels")
+        _expect(
+            isinstance(labels, list) and labels and all(isinstance(x, str) for x in labels),
+            f"{w}.labels",
+            "must be a list of label names",
+        )
+        outputs.append(
+            OutputVariable(
+                o["name"],
+                (_number(uni[0], f"{w}.universe"), _number(uni[1], f"{w}.universe")),
+                tuple(labels),
+            )
+        )
+    table = _rule_table(obj.get("rules"), f"{where}.rules", inputs, outputs)
+    try:
+        return FuzzySystem(
+            obj.get("name", where),
+            inputs,
+            tuple(outputs),
+            table,
+            and_operator=obj.get("and", "product"),
+            fallback=(0.0, 0.0),
+        )
+    except ValueError as exc:
+        raise ControllerFileError(f"{where}: {exc}") from exc
+
+
+def _variable_from(obj: dict, where: str) -> Variable:
+    _no_unknown(obj, {"name", "universe", "circular", "labels"}, where + ".")
+    uni = obj.get("universe")
+    _expect(isinstance(uni, list) and len(uni) == 2, f"{where}.universe", "must be [low, high]")
+    universe = (_number(uni[0], f"{where}.universe"), _number(uni[1], f"{where}.universe"))
+    circular = obj.get("circular", False)
+    _expect(isinstance(circular, bool), f"{where}.circular", "must be true or false")
+    labels = obj.get("labels")
+    _expect(isinstance(labels, list) and labels, f"{where}.labels", "must be a non-empty list")
+    names, mfs = [], []
+    for lab in labels:
+        _expect(
+            isinstance(lab, dict) and isinstance(lab.get("name"), str),
+            f"{where}.labels",
+            "each label needs a name",
+        )
+        w = f"{where}.labels.{lab['name']}"
+        _no_unknown(lab, {"name", "kind", "points"}, w + ".")
+        kind = lab.get("kind")
+        _expect(kind in _POINTS_OF_KIND, f"{w}.kind", f"must be one of {sorted(_POINTS_OF_KIND)}")
+        pts = lab.get("points")
+        _expect(
+            isinstance(pts, list) and len(pts) == _POINTS_OF_KIND[kind],
+            f"{w}.points",
+            f"a {kind} has {_POINTS_OF_KIND[kind]} points",
+        )
+        p = [_number(x, f"{w}.points") for x in pts]
+        _expect(all(x <= y for x, y in zip(p, p[1:])), f"{w}.points", "must be ordered")
+        inf = math.inf
+        abcd = {
+            "triangle": lambda: [p[0], p[1], p[1], p[2]],
+            "trapezoid": lambda: p,
+            "left_shoulder": lambda: [-inf, -inf, p[0], p[1]],
+            "right_shoulder": lambda: [p[0], p[1], inf, inf],
+        }[kind]()
+        names.append(lab["name"])
+        mfs.append(abcd)
+    try:
+        return Variable(obj["name"], universe, tuple(names), np.array(mfs), circular=circular)
+    except ValueError as exc:
+        raise ControllerFileError(f"{where}: {exc}") from exc
+
+
+def _rule_table(
+    rules: Any, where: str, inputs: tuple[Variable, ...], outputs: list[OutputVariable]
+) -> np.ndarray:
+    grid = tuple(len(v.labels) for v in inputs)
+    _expect(isinstance(rules, list), where, "must be a list of rules")
+    table = np.full((len(outputs), *grid), np.nan)
+    seen: dict[tuple[int, ...], int] = {}
+    for n, rule in enumerate(rules):
+        w = f"{where}[{n}]"
+        _expect(isinstance(rule, dict), w, "must be an object")
+        _no_unknown(rule, {"if", "then", "labels"}, w + ".")
+        cond, then = rule.get("if"), rule.get("then")
+        _expect(
+            isinstance(cond, dict) and set(cond) == {v.name for v in inputs},
+            f"{w}.if",
+            f"must name one label of each input {[v.name for v in inputs]}",
+        )
+        idx = []
+        for v in inputs:
+            _expect(
+                cond[v.name] in v.labels,
+                f"{w}.if.{v.name}",
+                f"unknown label {cond[v.name]!r} (labels: {list(v.labels)})",
+            )
+            idx.append(v.labels.index(cond[v.name]))
+        key = tuple(idx)
+        _expect(
+            key not in seen,
+            f"{w}.if",
+            f"duplicates rule {seen.get(key)}: each combination "
+            "of input labels has exactly one rule",
+        )
+        seen[key] = n
+        _expect(
+            isinstance(then, dict) and set(then) == {o.name for o in outputs},
+            f"{w}.then",
+            "must give a value for LV and RV",
+        )
+        for k, o in enumerate(outputs):
+            table[(k, *key)] = _number(then[o.name], f"{w}.then.{o.name}")
+    missing = np.argwhere(np.isnan(table[0]))
+    if len(missing):
+        combo = {v.name: v.labels[i] for v, i in zip(inputs, missing[0], strict=True)}
+        raise ControllerFileError(
+            f"{where}: no rule for {combo} ({len(missing)} combinations "
+            "missing; the table must be complete)"
+        )
+    return table
+
+
+# -- invariants -------------------------------------------------------------------------------
+
+
+def check_invariants(ctrl: ControllerFile) -> None:
+    """Coverage, limits and (declared) symmetry and steering sense, checked on dense grids."""
+    vmax = ctrl.robot.max_wheel_speed_mps
+    for system in (ctrl.tflc, ctrl.oaflc):
+        table = np.asarray(system.consequents)
+        _expect(
+            bool(np.all((table >= 0) & (table <= vmax))),
+            f"{system.name}.rules",
+            f"wheel speeds must lie in [0, robot.max_wheel_speed_mps = {vmax}]",
+        )
+        for v in system.inputs:
+            grid = np.linspace(v.universe[0], v.universe[1], 2001)
+            low = v.membership(grid).max(axis=1)
+            _expect(
+                bool(np.all(low >= 1e-3)),
+                f"{system.name}.inputs.{v.name}",
+                f"no label covers {grid[np.argmin(low)]:.6g}: every input must fire a label",
+            )
+    e = np.linspace(-np.pi, np.pi, 181)
+    d = np.linspace(0.0, ctrl.tflc.inputs[1].universe[1], 121)
+    ee, dd = np.meshgrid(e, d, indexing="ij")
+    out = evaluate(ctrl.tflc, np.stack([ee.ravel(), dd.ravel()], axis=1)).reshape(181, 121, 2)
+    _expect(
+        bool(np.all(np.abs(out[:, 0]) <= _TOL)),
+        "tflc.rules",
+        "the robot must stop at zero distance (both wheels 0 at distance 0)",
+    )
+    _expect(
+        bool(np.all(np.diff(out, axis=1) >= -_TOL)),
+        "tflc.rules",
+        "wheel speeds must not decrease with the distance to the target",
+    )
+    if not ctrl.symmetric:
+        return
+    _expect(
+        bool(np.allclose(out[::-1], out[..., ::-1], atol=1e-7)),
+        "tflc",
+        "not mirror symmetric: TFLC(-e, d) must equal TFLC(e, d) with the wheels swapped",
+    )
+    left = e > 0
+    _expect(
+        bool(np.all(out[left, :, 0] <= out[left, :, 1] + _TOL)),
+        "tflc.rules",
+        "with the target on the left the left wheel must not be faster (steering sense)",
+    )
+    rng = np.random.default_rng(0)
+    x = np.stack(
+        [
+            rng.uniform(0, ctrl.oaflc.inputs[0].universe[1], 4000),
+            rng.uniform(-np.pi, np.pi, 4000),
+            rng.uniform(-np.pi, np.pi, 4000),
+        ],
+        axis=1,
+    )
+    mirrored = x * np.array([1.0, -1.0, -1.0])
+    a, b = evaluate(ctrl.oaflc, x), evaluate(ctrl.oaflc, mirrored)
+    _expect(
+        bool(np.allclose(a, b[:, ::-1], atol=1e-7)),
+        "oaflc",
+        "not mirror symmetric: the obstacle mirrored left/right must give swapped wheels",
+    )
