@@ -1,0 +1,325 @@
+"""The tuning config: one YAML file -> nested frozen dataclasses, validated on load.
+
+Every field carries a comment saying what it is and its unit. Loading rejects unknown keys and
+bad values with a message naming the dotted field (``search.population must be >= 4, got 2``).
+Fields whose value is a mapping with a ``type:`` key (``search.sampler``,
+``scenarios.generator``) pick a registered variant; the rest of that mapping fills the
+variant's own dataclass. :func:`dump_config` writes the resolved config that each run saves
+beside its results, and :func:`load_config` reads it back to an equal object.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from fuzzynav.robot import LidarParams, RobotParams
+from tuning._validate import ConfigError, VariantRegistry, from_data, spec, to_data
+
+__all__ = [
+    "CmaesSampler",
+    "ConfigError",
+    "ControllerConfig",
+    "CostConfig",
+    "Nsga2Sampler",
+    "ScenariosConfig",
+    "SearchConfig",
+    "SepCmaesSampler",
+    "SplitConfig",
+    "StorageConfig",
+    "TpeSampler",
+    "TuneConfig",
+    "config_from_data",
+    "dump_config",
+    "get_generator_params",
+    "get_sampler_config",
+    "load_config",
+    "register_generator_params",
+    "register_sampler_config",
+]
+
+
+# --- registries -------------------------------------------------------------------------------
+
+def _resolve_generator(name: str) -> type | None:
+    """Find a scenario generator's ``Params`` dataclass in the simulator's own registry."""
+    try:
+        scenarios = importlib.import_module("fuzzynav.sim.scenarios")
+    except ImportError:
+        return None
+    getter = getattr(scenarios, "get_generator", None)
+    if getter is None:
+        return None
+    try:
+        generator = getter(name)
+    except (KeyError, ValueError):
+        return None
+    params = getattr(generator, "Params", None)
+    return params if dataclasses.is_dataclass(params) else None
+
+
+_GENERATORS = VariantRegistry("scenario generator", resolve=_resolve_generator)
+_SAMPLERS = VariantRegistry("sampler")
+
+
+def register_generator_params(name: str, params_cls: type) -> None:
+    """Make ``scenarios.generator.type: name`` build ``params_cls`` from the rest of the mapping."""
+    _GENERATORS.register(name, params_cls)
+
+
+def get_generator_params(name: str) -> type:
+    """The ``Params`` dataclass of scenario generator ``name``."""
+    cls = _GENERATORS.get(name)
+    if cls is None:
+        raise KeyError(f"unknown scenario generator {name!r}; known: {_GENERATORS.names()}")
+    return cls
+
+
+def register_sampler_config(name: str, cls: type) -> None:
+    """Make ``search.sampler.type: name`` build ``cls``."""
+    _SAMPLERS.register(name, cls)
+
+
+def get_sampler_config(name: str) -> type:
+    """The settings dataclass of sampler ``name``."""
+    cls = _SAMPLERS.get(name)
+    if cls is None:
+        raise KeyError(f"unknown sampler {name!r}; known: {_SAMPLERS.names()}")
+    return cls
+
+
+# --- sampler settings -------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class CmaesSampler:
+    """CMA-ES (Hansen 2016); the separable variant (Ros & Hansen 2008) for large D."""
+
+    sigma0: float = spec(0.1, gt=0.0, le=1.0)  # initial step size, in unit-box coordinates
+    separable: bool | None = None  # diagonal covariance; null: only when D > separable_above_dim
+    separable_above_dim: int = spec(100, ge=1)  # the D above which null picks the separable form
+
+
+@dataclass(frozen=True)
+class SepCmaesSampler(CmaesSampler):
+    """CMA-ES with a diagonal covariance whatever D is."""
+
+    separable: bool | None = True  # always separable; kept so the resolved config reads true
+
+
+@dataclass(frozen=True)
+class TpeSampler:
+    """Tree-structured Parzen estimator (Bergstra et al. 2011)."""
+
+    n_startup_trials: int = spec(10, ge=0)  # random trials before the model is used
+    multivariate: bool = True  # model the coordinates jointly
+
+
+@dataclass(frozen=True)
+class Nsga2Sampler:
+    """NSGA-II (Deb et al. 2002) for several objectives; ``search.population`` is its size."""
+
+    crossover_prob: float = spec(0.9, ge=0.0, le=1.0)  # probability of a crossover per child
+    mutation_prob: float | None = spec(None, ge=0.0, le=1.0)  # per coordinate; null: 1 / D
+
+
+register_sampler_config("cmaes", CmaesSampler)
+register_sampler_config("sep-cmaes", SepCmaesSampler)
+register_sampler_config("tpe", TpeSampler)
+register_sampler_config("nsga2", Nsga2Sampler)
+
+# Quantities a multi-objective search may minimise side by side (see tuning.cost).
+OBJECTIVE_NAMES = ("cost", "path_ratio", "collision", "timeout", "smoothness", "clearance")
+
+
+# --- sections ---------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class SplitConfig:
+    """One set of scenarios: how many, and the seed they are drawn from."""
+
+    count: int = spec(16, ge=1)  # S, scenarios per evaluation
+    seed: int = spec(0, ge=0)  # root seed of this split's scenarios
+    resample: bool = False  # draw fresh scenarios every generation (train split only)
+
+
+@dataclass(frozen=True)
+class ScenariosConfig:
+    """Where the robot drives: a registered generator and the train/validation/test splits."""
+
+    generator: Any = spec(variants=_GENERATORS)  # `type:` names a generator; the rest its Params
+    train: SplitConfig = SplitConfig(count=16, seed=0, resample=True)  # seen by the search
+    validation: SplitConfig = SplitConfig(count=32, seed=1_000_000)  # selects what is exported
+    test: SplitConfig = SplitConfig(count=64, seed=2_000_000)  # reported, never seen in tuning
+
+    def __post_init__(self) -> None:
+        seeds = [self.train.seed, self.validation.seed, self.test.seed]
+        if len(set(seeds)) != 3:
+            raise ValueError("scenarios: train, validation and test need different seeds")
+        if self.validation.resample or self.test.resample:
+            raise ValueError("scenarios.validation and scenarios.test must not resample")
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """The controller the search starts from."""
+
+    start: str = "paper"  # "paper" (the paper's baseline) or a path to a controller JSON file
+
+    def __post_init__(self) -> None:
+        if self.start != "paper" and not self.start.endswith(".json"):
+            raise ValueError(
+                f"controller.start must be 'paper' or a path to a .json file, got {self.start!r}"
+            )
+
+
+@dataclass(frozen=True)
+class CostConfig:
+    """Cost = path_ratio * mean path-length ratio + collision * rate + timeout * rate + ..."""
+
+    path_ratio: float = spec(1.0, ge=0.0)  # weight of the mean path length / straight line [-]
+    collision: float = spec(10.0, ge=0.0)  # weight of the fraction of episodes that collide
+    timeout: float = spec(5.0, ge=0.0)  # weight of the fraction of episodes that time out
+    smoothness: float = spec(0.0, ge=0.0)  # weight of mean |wheel acceleration| [s^2/m]; 0: off
+
+
+@dataclass(frozen=True)
+class SearchConfig:
+    """The optimiser: which sampler, how long, how wide."""
+
+    sampler: Any = spec(default_factory=CmaesSampler, variants=_SAMPLERS)  # `type:` cmaes, ...
+    generations: int = spec(20, ge=1)  # populations evaluated after the warm start
+    population: int = spec(16, ge=4)  # P, candidates evaluated together in one batch
+    seed: int = spec(0, ge=0)  # this worker's seed (sampler and training scenarios)
+    objectives: tuple[str, ...] = ("cost",)  # minimised; several only with nsga2 (or tpe)
+    n_validate: int = spec(5, ge=1)  # best trials by training cost re-run on validation
+
+    def __post_init__(self) -> None:
+        if not self.objectives:
+            raise ValueError("search.objectives must name at least one objective")
+        for name in self.objectives:
+            if name not in OBJECTIVE_NAMES:
+                raise ValueError(f"search.objectives: {name!r} is not one of "
+                                 f"{', '.join(OBJECTIVE_NAMES)}")
+        if len(set(self.objectives)) != len(self.objectives):
+            raise ValueError("search.objectives must not repeat a name")
+        many = len(self.objectives) > 1
+        if isinstance(self.sampler, CmaesSampler) and many:
+            raise ValueError("search.objectives: CMA-ES minimises one objective; use nsga2")
+        if isinstance(self.sampler, Nsga2Sampler) and not many:
+            raise ValueError("search.objectives: nsga2 needs at least two objectives")
+
+    @property
+    def budget(self) -> int:
+        """Trials in a finished study: the warm start plus every generation."""
+        return 1 + self.generations * self.population
+
+
+@dataclass(frozen=True)
+class StorageConfig:
+    """Where the study lives; its state there is what lets any process resume it."""
+
+    url: str | None = None  # null: journal file results/<name>/journal.log; or postgresql://...
+    study: str | None = None  # study name shared by every worker; null: the run's name
+
+    def __post_init__(self) -> None:
+        if self.url is not None and "://" in self.url:
+            scheme = self.url.split("://", 1)[0]
+            if not scheme.startswith(("postgresql", "sqlite", "mysql")):
+                raise ValueError(f"storage.url must be a file path or a postgresql://, sqlite:// "
+                                 f"or mysql:// URL, got scheme {scheme!r}")
+
+
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+
+
+@dataclass(frozen=True)
+class TuneConfig:
+    """Everything ``fuzzynav tune`` needs; saved resolved beside each run's results."""
+
+    name: str  # the run; outputs go to <results_dir>/<name>/
+    scenarios: ScenariosConfig  # what the robot drives through
+    robot: RobotParams = RobotParams()  # geometry and limits of the robot
+    lidar: LidarParams = LidarParams()  # the scanner
+    controller: ControllerConfig = ControllerConfig()  # where the search starts
+    cost: CostConfig = CostConfig()  # weights of the scalar cost
+    search: SearchConfig = SearchConfig()  # sampler, budget and seed
+    storage: StorageConfig = StorageConfig()  # journal file or database
+    n_jobs: int = spec(1, ge=1)  # processes that share each generation's batch
+    results_dir: str = "results"  # parent of the run directory
+
+    def __post_init__(self) -> None:
+        if not _NAME.match(self.name):
+            raise ValueError(f"name must be letters, digits, '_', '-' or '.', got {self.name!r}")
+
+    @property
+    def run_dir(self) -> Path:
+        """``<results_dir>/<name>``: the run's outputs and, by default, its journal."""
+        return Path(self.results_dir) / self.name
+
+    @property
+    def study_name(self) -> str:
+        return self.storage.study or self.name
+
+
+def config_from_data(data: Any, base_dir: Path | None = None) -> TuneConfig:
+    """Validate plain data (a parsed YAML document) into a :class:`TuneConfig`.
+
+    A relative ``controller.start`` path is taken relative to ``base_dir`` (the config's folder).
+    """
+    config = from_data(TuneConfig, data, "")
+    start = config.controller.start
+    if start != "paper":
+        path = Path(start)
+        if not path.is_absolute() and base_dir is not None:
+            path = base_dir / path
+        if not path.is_file():
+            raise ConfigError(f"controller.start: no such file {str(path)!r}")
+        config = dataclasses.replace(config, controller=ControllerConfig(start=str(path)))
+    return config
+
+
+def load_config(path: str | Path, overrides: dict[str, Any] | None = None) -> TuneConfig:
+    """Read and validate a YAML config; ``overrides`` maps dotted fields to values.
+
+    For example ``{"search.seed": 3, "storage.url": "postgresql://..."}``.
+
+    Overrides are applied to the data before validation, so they are checked like the file.
+    """
+    path = Path(path)
+    with path.open(encoding="utf-8") as f:
+        data = yaml.safe_load(f)
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: the config must be a mapping at the top level")
+    for dotted, value in (overrides or {}).items():
+        _set_dotted(data, dotted, value)
+    return config_from_data(data, base_dir=path.parent)
+
+
+def dump_config(config: TuneConfig, path: str | Path | None = None) -> str:
+    """The resolved config as YAML (every default written out); written to ``path`` if given."""
+    text = yaml.safe_dump(to_data(config), sort_keys=False, default_flow_style=False)
+    if path is not None:
+        Path(path).write_text(text, encoding="utf-8")
+    return text
+
+
+def _set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:
+    keys = dotted.split(".")
+    node = data
+    for key in keys[:-1]:
+        child = node.get(key)
+        if child is None:
+            child = node[key] = {}
+        elif isinstance(child, str):  # ``sampler: tpe`` shorthand
+            child = node[key] = {"type": child}
+        elif not isinstance(child, dict):
+            raise ConfigError(f"{dotted}: {key} is not a mapping")
+        node = child
+    node[keys[-1]] = value
+

@@ -1,0 +1,96 @@
+"""Optuna samplers built from ``search.sampler``: a registry of factories keyed by ``type``.
+
+A factory receives the validated settings, the search section, the coordinate names, the
+warm-start vector and the worker's seed, and returns an ``optuna.samplers.BaseSampler``. The
+study asks a whole population of trials before telling any; every sampler here keeps its state
+in the trials' system attributes, so any process that loads the study continues it.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable, Sequence
+
+import numpy as np
+import optuna
+
+from tuning.config import CmaesSampler, Nsga2Sampler, SearchConfig, TpeSampler
+
+__all__ = ["SamplerFactory", "build_sampler", "get_sampler", "register_sampler"]
+
+SamplerFactory = Callable[
+    [object, SearchConfig, Sequence[str], np.ndarray, int], optuna.samplers.BaseSampler
+]
+
+_FACTORIES: dict[str, SamplerFactory] = {}
+
+
+def register_sampler(name: str, factory: SamplerFactory) -> None:
+    """Make ``search.sampler.type: name`` build its sampler with ``factory``."""
+    _FACTORIES[name] = factory
+
+
+def get_sampler(name: str) -> SamplerFactory:
+    """The factory registered as ``name``."""
+    try:
+        return _FACTORIES[name]
+    except KeyError:
+        raise KeyError(f"unknown sampler {name!r}; known: {sorted(_FACTORIES)}") from None
+
+
+def build_sampler(
+    name: str, search: SearchConfig, names: Sequence[str], x0: np.ndarray, seed: int
+) -> optuna.samplers.BaseSampler:
+    """The sampler ``name`` configured by ``search.sampler`` for a D = len(names) problem."""
+    return get_sampler(name)(search.sampler, search, names, np.asarray(x0, float), seed)
+
+
+def _cmaes(settings: object, search: SearchConfig, names: Sequence[str], x0: np.ndarray,
+           seed: int) -> optuna.samplers.BaseSampler:
+    assert isinstance(settings, CmaesSampler)
+    separable = settings.separable
+    if separable is None:
+        separable = len(names) > settings.separable_above_dim
+    # x0 and sigma0 are deprecated since Optuna 4.9 (removal planned for 6.0) without a
+    # replacement; they are still the only way to centre the first population on the warm start.
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        return optuna.samplers.CmaEsSampler(
+            x0={name: float(v) for name, v in zip(names, x0, strict=True)},
+            sigma0=settings.sigma0,
+            popsize=search.population,
+            n_startup_trials=1,  # the warm-start trial; CMA-ES proper from the next batch
+            use_separable_cma=bool(separable) and len(names) > 1,
+            seed=seed,
+            warn_independent_sampling=False,
+        )
+
+
+def _tpe(settings: object, search: SearchConfig, names: Sequence[str], x0: np.ndarray,
+         seed: int) -> optuna.samplers.BaseSampler:
+    assert isinstance(settings, TpeSampler)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        return optuna.samplers.TPESampler(
+            n_startup_trials=settings.n_startup_trials,
+            multivariate=settings.multivariate,
+            seed=seed,
+        )
+
+
+def _nsga2(settings: object, search: SearchConfig, names: Sequence[str], x0: np.ndarray,
+           seed: int) -> optuna.samplers.BaseSampler:
+    assert isinstance(settings, Nsga2Sampler)
+    return optuna.samplers.NSGAIISampler(
+        population_size=search.population,
+        crossover_prob=settings.crossover_prob,
+        mutation_prob=settings.mutation_prob,
+        seed=seed,
+    )
+
+
+register_sampler("cmaes", _cmaes)
+register_sampler("sep-cmaes", _cmaes)
+register_sampler("tpe", _tpe)
+register_sampler("nsga2", _nsga2)

@@ -1,0 +1,89 @@
+"""Where a study lives: an Optuna journal file (the default) or a database URL.
+
+The journal is an append-only log under ``results/<name>/``: every finished trial is one
+fsync'ed line, so a crash or ``kill -9`` loses at most the trials still running, and opening
+the same file again resumes the study. A ``postgresql://`` URL puts the study in a database
+that any number of workers, on any number of machines, can join by study name.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import time
+from pathlib import Path
+from typing import IO
+
+from optuna.storages import BaseStorage, JournalStorage, RDBStorage
+from optuna.storages.journal import JournalFileBackend, JournalFileSymlinkLock
+
+__all__ = ["JOURNAL_FILE", "claim_journal", "is_database_url", "open_storage", "redact_url"]
+
+JOURNAL_FILE = "journal.log"
+# A lock left behind by a killed writer is broken after this long; writes take milliseconds.
+_LOCK_GRACE_S = 10
+
+
+def is_database_url(url: str | None) -> bool:
+    """True for ``postgresql://...`` and other SQLAlchemy URLs, False for journal paths."""
+    return url is not None and "://" in url
+
+
+def open_storage(url: str | None, run_dir: Path) -> BaseStorage:
+    """The storage behind ``storage.url``: None -> ``run_dir/journal.log``; a path -> that
+    journal file; a database URL -> an RDB storage (tables created on first use)."""
+    if not is_database_url(url):
+        path = Path(url) if url is not None else Path(run_dir) / JOURNAL_FILE
+        path.parent.mkdir(parents=True, exist_ok=True)
+        lock = JournalFileSymlinkLock(str(path), grace_period=_LOCK_GRACE_S)
+        return JournalStorage(JournalFileBackend(str(path), lock_obj=lock))
+    assert url is not None
+    return _rdb_storage(url)
+
+
+def claim_journal(url: str | None, run_dir: Path) -> IO[str] | None:
+    """Become the sole writer of a journal: an exclusive ``flock`` held until the handle closes.
+
+    Returns None when another live process holds it (several local workers may share one
+    journal) or when ``url`` is a database. The kernel drops the lock when its holder dies,
+    however it dies, so a RUNNING trial found by the holder was abandoned by a dead process.
+    """
+    if is_database_url(url):
+        return None
+    path = Path(url) if url is not None else Path(run_dir) / JOURNAL_FILE
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handle = open(path.with_name(path.name + ".owner"), "a", encoding="utf-8")  # noqa: SIM115
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        handle.close()
+        return None
+    return handle
+
+
+def _rdb_storage(url: str, attempts: int = 5) -> RDBStorage:
+    # Workers that start together may race to create the schema; the loser retries.
+    import sqlalchemy.exc
+
+    for attempt in range(attempts):
+        try:
+            return RDBStorage(url, engine_kwargs={"pool_pre_ping": True})
+        except (sqlalchemy.exc.IntegrityError, sqlalchemy.exc.ProgrammingError):
+            if attempt == attempts - 1:
+                raise
+            time.sleep(0.2 * (attempt + 1))
+    raise AssertionError("unreachable")
+
+
+def redact_url(url: str | None) -> str | None:
+    """The URL with any password replaced by ``***``, fit for logs and run records."""
+    if not is_database_url(url):
+        return url
+    assert url is not None
+    scheme, rest = url.split("://", 1)
+    if "@" in rest:
+        credentials, host = rest.rsplit("@", 1)
+        if ":" in credentials:
+            credentials = credentials.split(":", 1)[0] + ":***"
+        rest = f"{credentials}@{host}"
+    return f"{scheme}://{rest}"
+
