@@ -1,0 +1,127 @@
+"""The controller file: round trip, and refusal of bad files with the field named."""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import numpy as np
+import pytest
+
+from fuzzynav.controller_file import (
+    ControllerFile,
+    ControllerFileError,
+    from_document,
+    load_controller,
+    save_controller,
+    to_document,
+)
+from fuzzynav.controllers import paper_baseline
+from fuzzynav.fis import evaluate
+from fuzzynav.params import ControllerLimits, ParamCodec
+
+
+@pytest.fixture(scope="module")
+def baseline_doc() -> dict:
+    return to_document(ControllerFile.from_params(paper_baseline(), ControllerLimits()))
+
+
+def test_round_trip_gives_the_same_controller(tmp_path):
+    codec = ParamCodec()
+    params = codec.decode(np.random.default_rng(3).random(codec.dim))
+    ctrl = ControllerFile.from_params(params, codec.limits, provenance={"seed": 3})
+    save_controller(tmp_path / "c.json", ctrl)
+    back = load_controller(tmp_path / "c.json")
+    rng = np.random.default_rng(0)
+    x = np.stack([rng.uniform(-np.pi, np.pi, 500), rng.uniform(0, 7, 500)], axis=1)
+    assert np.allclose(evaluate(back.tflc, x), evaluate(ctrl.tflc, x), atol=1e-12)
+    y = np.stack([rng.uniform(0, 0.4, 500), rng.uniform(-4, 4, 500), rng.uniform(-4, 4, 500)], 1)
+    assert np.allclose(evaluate(back.oaflc, y), evaluate(ctrl.oaflc, y), atol=1e-12)
+    assert back.navigation == ctrl.navigation
+    assert back.provenance["seed"] == 3
+    u = np.array(back.provenance["parameters"]["unit_vector"])
+    assert np.allclose(u, codec.encode(params), atol=1e-12)
+
+
+def _broken(doc: dict, edit) -> dict:
+    doc = copy.deepcopy(doc)
+    edit(doc)
+    return doc
+
+
+def _rule(doc, system, if_):
+    return next(r for r in doc[system]["rules"] if r["if"] == if_)
+
+
+@pytest.mark.parametrize(
+    ("edit", "field"),
+    [
+        (lambda d: d.update(version=2), "version"),
+        (lambda d: d.update(colour="red"), "colour"),
+        (lambda d: d["robot"].update(radius_m=-1.0), "robot.radius_m"),
+        (lambda d: d["robot"].update(track_width="wide"), "robot.track_width"),
+        (lambda d: d["navigation"].update(gamma_m="big"), "navigation.gamma_m"),
+        (
+            lambda d: d["tflc"]["inputs"][1]["labels"][4].update(points=[2.5, 2.0, 2.6, 3.0]),
+            "tflc.inputs.distance.labels.NF.points",
+        ),
+        (
+            lambda d: d["tflc"]["inputs"][0]["labels"].pop(2),
+            "tflc.rules",  # the rules now name a label that does not exist
+        ),
+        (lambda d: d["oaflc"]["rules"].pop(17), "oaflc.rules"),
+        (
+            lambda d: d["oaflc"]["rules"].append(copy.deepcopy(d["oaflc"]["rules"][0])),
+            "oaflc.rules[48].if",
+        ),
+        (
+            lambda d: _rule(d, "tflc", {"error_angle": "Z", "distance": "F"})["then"].update(
+                LV=0.9
+            ),
+            "tflc.rules",
+        ),
+        (
+            lambda d: _rule(d, "tflc", {"error_angle": "Z", "distance": "Z"})["then"].update(
+                LV=0.3, RV=0.3
+            ),
+            "tflc.rules",  # does not stop at zero distance
+        ),
+        (
+            lambda d: _rule(
+                d, "oaflc", {"obstacle_speed": "M", "relative_position": "L", "deflection": "90"}
+            )["then"].update(LV=0.01),
+            "oaflc",  # no longer mirror symmetric
+        ),
+        (lambda d: d["oaflc"]["inputs"].reverse(), "oaflc.inputs"),
+    ],
+)
+def test_bad_file_is_refused_naming_the_field(baseline_doc, edit, field):
+    with pytest.raises(ControllerFileError) as err:
+        from_document(_broken(baseline_doc, edit))
+    assert str(err.value).startswith(field), str(err.value)
+
+
+def test_nan_and_infinity_are_refused(tmp_path, baseline_doc):
+    text = json.dumps(baseline_doc).replace('"gamma_m": 0.2', '"gamma_m": NaN', 1)
+    (tmp_path / "c.json").write_text(text)
+    with pytest.raises(ControllerFileError, match="NaN"):
+        load_controller(tmp_path / "c.json")
+
+
+def test_not_json_and_missing_file_are_clear_errors(tmp_path):
+    (tmp_path / "c.json").write_text("{not json")
+    with pytest.raises(ControllerFileError, match="not valid JSON"):
+        load_controller(tmp_path / "c.json")
+    with pytest.raises(ControllerFileError, match="cannot read"):
+        load_controller(tmp_path / "missing.json")
+
+
+def test_asymmetric_file_loads_when_it_does_not_claim_symmetry(baseline_doc):
+    def edit(d):
+        d["symmetric"] = False
+        _rule(d, "oaflc", {"obstacle_speed": "M", "relative_position": "L", "deflection": "90"})[
+            "then"
+        ].update(LV=0.01)
+
+    ctrl = from_document(_broken(baseline_doc, edit))
+    assert not ctrl.symmetric
