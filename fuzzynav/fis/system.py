@@ -10,7 +10,8 @@ Two inference modes:
   the output is the firing-strength-weighted mean of the consequents.
 - ``centroid`` (Mamdani): each rule's consequent is a label of the output variable; min
   implication, max aggregation, and the centroid of the aggregated set over a discretised output
-  universe (the piecewise-linear centroid, as scikit-fuzzy computes it).
+  universe, refined with the points where each label crosses its activation level (the
+  piecewise-linear centroid, as scikit-fuzzy computes it).
 
 When no rule fires (total firing strength, or aggregated area, below ``eps``) the output is the
 system's ``fallback`` value for that output, never NaN.
@@ -240,16 +241,54 @@ def _centroid_outputs(system: FuzzySystem, w: np.ndarray) -> np.ndarray:
     out = np.empty((w.shape[0], len(system.outputs)))
     for o, var in enumerate(system.outputs):
         y = var.grid()  # (Y,)
-        mu_y = trapezoid_membership(y, var.mfs)  # (Y, L)
+        mu_y = trapezoid_membership(y, var.mfs).T  # (L, Y)
         # Activation of each output label: max over the rules that conclude it.
         alpha = np.zeros((w.shape[0], len(var.labels)))  # (B, L)
         for label in range(len(var.labels)):  # a loop over output labels, not rules
             rules = labels[o] == label
             if rules.any():
                 alpha[:, label] = w[:, rules].max(axis=1)
-        aggregated = np.minimum(alpha[:, :, None], mu_y.T[None, :, :]).max(axis=1)  # (B, Y)
-        out[:, o] = centroid(y, aggregated, system.fallback_values()[o], system.eps)
+        points = _with_cut_points(y, mu_y, alpha)  # (B, Y + 2L)
+        clipped = [
+            np.minimum(alpha[:, k, None], np.interp(points, y, mu_y[k]))
+            for k in range(len(var.labels))
+        ]  # L x (B, Y + 2L)
+        aggregated = np.max(clipped, axis=0)  # (B, Y + 2L)
+        out[:, o] = centroid(points, aggregated, system.fallback_values()[o], system.eps)
     return out
+
+
+def _with_cut_points(y: np.ndarray, mu_y: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """The grid plus, for every label, the points where its membership crosses its activation.
+
+    Min implication clips label ``k`` at ``alpha[:, k]``; the clipped set has a corner where the
+    membership crosses that level, usually between grid points. Adding those points (as
+    scikit-fuzzy does) makes the piecewise-linear centroid follow the clipped sets. A trapezoid
+    crosses a level at most twice; a missing crossing repeats ``y[0]``, a zero-width segment.
+
+    Args:
+        y: (Y,) grid; mu_y: (L, Y) label memberships on it; alpha: (B, L) activations.
+
+    Returns:
+        (B, Y + 2L) sorted points.
+    """
+    b, n_labels = alpha.shape
+    cuts = np.full((b, 2 * n_labels), y[0])
+    rows = np.arange(b)
+    for k in range(n_labels):
+        level = alpha[:, k, None]  # (B, 1)
+        # scikit-fuzzy's test: mu >= level, or mu > 0 for a zero level.
+        above = np.where(level == 0.0, mu_y[k] > 0.0, mu_y[k] >= level)  # (B, Y)
+        change = above[:, 1:] != above[:, :-1]  # (B, Y-1)
+        has = change.any(axis=1)
+        first = np.argmax(change, axis=1)
+        last = change.shape[1] - 1 - np.argmax(change[:, ::-1], axis=1)
+        for j, i in enumerate((first, last)):
+            m0, m1 = mu_y[k, i], mu_y[k, i + 1]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                x = y[i] + (alpha[:, k] - m0) * (y[i + 1] - y[i]) / (m1 - m0)
+            cuts[rows, 2 * k + j] = np.where(has & np.isfinite(x), x, y[0])
+    return np.sort(np.concatenate([np.broadcast_to(y, (b, y.size)), cuts], axis=1), axis=1)
 
 
 def centroid(
@@ -258,14 +297,14 @@ def centroid(
     """Centroid of the piecewise-linear sets through ``(y, mu[b])``.
 
     Args:
-        y: (Y,) increasing grid of the output universe.
+        y: (Y,) increasing grid of the output universe, or (B, Y), one grid per set.
         mu: (B, Y) membership of each grid point.
 
     Returns:
         (B,) centroids; ``fallback`` where the area is below ``eps``.
     """
-    dy = np.diff(y)  # (Y-1,)
-    y1, m1, m2 = y[:-1], mu[:, :-1], mu[:, 1:]
+    dy = np.diff(y, axis=-1)  # (B?, Y-1)
+    y1, m1, m2 = y[..., :-1], mu[:, :-1], mu[:, 1:]
     area = 0.5 * dy * (m1 + m2)  # (B, Y-1) trapezoid of each segment
     moment = area * y1 + dy * dy * (m1 + 2.0 * m2) / 6.0  # first moment of each segment
     total = area.sum(axis=1)
