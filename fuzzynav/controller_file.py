@@ -9,6 +9,7 @@ pickle, no eval. Imports numpy alone, so the runtime on the robot can use it.
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 from dataclasses import asdict, dataclass, field, fields
@@ -409,20 +410,26 @@ def _variable_from(obj: dict, where: str) -> Variable:
             f"a {kind} has {_POINTS_OF_KIND[kind]} points",
         )
         p = [_number(x, f"{w}.points") for x in pts]
-        _expect(all(x <= y for x, y in zip(p, p[1:])), f"{w}.points", "must be ordered")
-        inf = math.inf
-        abcd = {
-            "triangle": lambda: [p[0], p[1], p[1], p[2]],
-            "trapezoid": lambda: p,
-            "left_shoulder": lambda: [-inf, -inf, p[0], p[1]],
-            "right_shoulder": lambda: [p[0], p[1], inf, inf],
-        }[kind]()
+        _expect(all(x <= y for x, y in itertools.pairwise(p)), f"{w}.points", "must be ordered")
+        abcd = _trapezoid_of(kind, p)
         names.append(lab["name"])
         mfs.append(abcd)
     try:
         return Variable(obj["name"], universe, tuple(names), np.array(mfs), circular=circular)
     except ValueError as exc:
         raise ControllerFileError(f"{where}: {exc}") from exc
+
+
+def _trapezoid_of(kind: str, p: list[float]) -> list[float]:
+    """The (a, b, c, d) of a label from its kind and points."""
+    inf = math.inf
+    if kind == "triangle":
+        return [p[0], p[1], p[1], p[2]]
+    if kind == "left_shoulder":
+        return [-inf, -inf, p[0], p[1]]
+    if kind == "right_shoulder":
+        return [p[0], p[1], inf, inf]
+    return list(p)
 
 
 def _rule_table(
