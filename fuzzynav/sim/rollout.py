@@ -1,0 +1,346 @@
+"""The closed loop: a policy drives a batch of robots through a batch of worlds.
+
+Controller parameters are per episode (the policy closes over them), so one rollout evaluates a
+population x scenarios batch. Each control period of length T_s, for every running episode:
+
+1. the lidar scans from the TRUE pose among the obstacles at time t;
+2. perception updates its tracks from the scan with the ESTIMATED pose;
+3. the route advances on the estimated pose (``advance_waypoints``); reaching the goal ends the
+   episode here, at time t;
+4. the policy maps the :class:`Observation` to an :class:`Action`;
+5. the wheel-speed and wheel-acceleration limits apply;
+6. the true pose moves (Eqs. 4-6, optional wheel slip), the encoders count pulses and
+   dead-reckoning updates the estimate (Eqs. 7-9);
+7. the obstacles move to t + T_s, contact is checked and the metrics accumulate; an episode ends
+   on its first contact (unless ``end_on_collision`` is off, then contacts are counted) or when
+   t + T_s reaches the time limit.
+
+This is the order "obstacles move, scan, perceive, ..." of the design with the obstacle move
+placed at the end of the previous period, so that contact is checked with robot and obstacles
+at the same instant. Ended episodes keep their place in the batch, frozen and masked. The
+controller sees the estimated pose and the scan only; ``oracle`` gives it the true pose and the
+true obstacles instead, for ablations.
+
+Shape letters: B episodes, R beams, K obstacle slots, W waypoints, T control periods.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fuzzynav.controllers.navigator import MODE_ARRIVED, MODE_OAFLC, MODE_STOP, MODE_TFLC
+from fuzzynav.controllers.obstacles import ObstacleEstimates
+from fuzzynav.controllers.waypoints import advance_waypoints
+from fuzzynav.robot import LidarParams, RobotParams
+from fuzzynav.sim.kinematics import (
+    EncoderState,
+    dead_reckon,
+    encoder_step,
+    euler_step,
+    limit_wheel_speeds,
+)
+from fuzzynav.sim.lidar import beam_angles, cast_rays, scan
+from fuzzynav.sim.metrics import (
+    END_ARRIVED,
+    END_COLLISION,
+    END_RUNNING,
+    END_TIMEOUT,
+    EpisodeMetrics,
+    MetricsState,
+    accumulate,
+    clearance,
+    finalize,
+    route_length,
+)
+from fuzzynav.sim.obstacles import ObstacleState, obstacle_state
+from fuzzynav.sim.perception import PerceptionParams, TrackState, perceive
+from fuzzynav.sim.world import World
+
+__all__ = [
+    "MODE_ARRIVED",
+    "MODE_OAFLC",
+    "MODE_STOP",
+    "MODE_TFLC",
+    "Action",
+    "Observation",
+    "Policy",
+    "RolloutConfig",
+    "RolloutResult",
+    "SimState",
+    "Trajectory",
+    "init_state",
+    "rollout",
+    "step",
+]
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the controller may know at one control step."""
+
+    t_s: float  # time of the scan [s]
+    dt_s: float  # control period T_s [s]
+    est_pose: np.ndarray  # (B, 3) dead-reckoned pose x [m], y [m], theta [rad]
+    est_wheel_speeds_mps: np.ndarray  # (B, 2) left, right from the last period's pulses [m/s]
+    target_xy: np.ndarray  # (B, 2) the current waypoint [m]
+    target_is_goal: np.ndarray  # (B,) bool, the current waypoint is the last one
+    waypoint_index: np.ndarray  # (B,) int
+    arrived: np.ndarray  # (B,) bool, the goal is reached (the episode ends now)
+    running: np.ndarray  # (B,) bool, False for episodes that have already ended
+    obstacles: ObstacleEstimates  # K perceived tracks (walls included as chains of circles)
+    ranges_m: np.ndarray  # (B, R) the scan, REP 117 conventions [m]
+    angles_rad: np.ndarray  # (R,) beam angles in the body frame [rad]
+    prev_mode: np.ndarray  # (B,) int8, the mode of the previous step (MODE_TFLC at the start)
+    true_pose: np.ndarray | None = None  # (B, 3), only with the oracle switch on
+
+
+@dataclass(frozen=True)
+class Action:
+    """The controller's command for one control period."""
+
+    wheel_speeds_mps: np.ndarray  # (B, 2) left, right [m/s], before the robot's limits
+    mode: np.ndarray  # (B,) int8, MODE_TFLC / MODE_OAFLC / MODE_ARRIVED / MODE_STOP
+
+
+Policy = Callable[[Observation], Action]
+
+
+@dataclass(frozen=True)
+class RolloutConfig:
+    """Everything about a rollout that is not the world or the controller."""
+
+    robot: RobotParams = field(default_factory=RobotParams)
+    lidar: LidarParams = field(default_factory=LidarParams)
+    perception: PerceptionParams = field(default_factory=PerceptionParams)
+    max_time_s: float = 60.0  # episodes still running then end by timeout [s]
+    reach_m: float = 0.3  # an intermediate waypoint is passed within this [m]
+    goal_tolerance_m: float = 0.15  # the goal is reached within this [m]
+    end_on_collision: bool = True  # False: keep driving and count contacts
+    sensor_noise: bool = True  # lidar range noise and dropouts from the rng
+    wheel_slip_std: float = 0.0  # relative std of ground travel vs wheel rotation [-]
+    oracle: bool = False  # the policy sees the true pose and obstacles (ablations only)
+    record: bool = False  # keep a Trajectory (for pictures; costs memory and time)
+
+    def __post_init__(self) -> None:
+        for name in ("max_time_s", "reach_m", "goal_tolerance_m"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"rollout.{name} must be > 0")
+        if self.wheel_slip_std < 0:
+            raise ValueError("rollout.wheel_slip_std must be >= 0")
+
+    @property
+    def n_steps(self) -> int:
+        """Control periods until the time limit."""
+        return int(math.ceil(self.max_time_s / self.robot.control_period_s - 1e-9))
+
+
+@dataclass(frozen=True)
+class SimState:
+    """The full closed-loop state of a batch at the start of a control period."""
+
+    k: int  # control periods done; t = k * T_s
+    pose: np.ndarray  # (B, 3) true pose
+    wheel_speeds_mps: np.ndarray  # (B, 2) true wheel speeds [m/s]
+    encoders: EncoderState
+    est_pose: np.ndarray  # (B, 3) dead-reckoned pose
+    est_wheel_speeds_mps: np.ndarray  # (B, 2) from the last period's pulses [m/s]
+    tracks: TrackState
+    waypoint_index: np.ndarray  # (B,) int
+    mode: np.ndarray  # (B,) int8, mode of the last period
+    obstacles: ObstacleState  # true obstacles at t
+    end_reason: np.ndarray  # (B,) int8, END_*
+    end_time_s: np.ndarray  # (B,) [s], nan while running
+    metrics: MetricsState
+
+    @property
+    def running(self) -> np.ndarray:
+        return self.end_reason == END_RUNNING
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Recorded history; T + 1 instants for states, T periods for modes."""
+
+    t_s: np.ndarray  # (T + 1,) [s]
+    pose: np.ndarray  # (B, T + 1, 3) true
+    est_pose: np.ndarray  # (B, T + 1, 3)
+    est_speed_mps: np.ndarray  # (B, T + 1) estimated forward speed V_p [m/s]
+    mode: np.ndarray  # (B, T) int8, mode of each period (MODE_STOP once ended)
+    running: np.ndarray  # (B, T + 1) bool
+    obstacle_xy: np.ndarray  # (B, T + 1, K, 2) true obstacle centres [m]
+    obstacle_active: np.ndarray  # (B, T + 1, K) bool
+    perceived: list[ObstacleEstimates]  # T entries, what the controller saw each period
+
+
+@dataclass(frozen=True)
+class RolloutResult:
+    metrics: EpisodeMetrics
+    final: SimState
+    trajectory: Trajectory | None
+
+
+def init_state(config: RolloutConfig, world: World) -> SimState:
+    """The state at t = 0: at rest at the start pose, the estimate exact, no tracks."""
+    b = world.batch
+    obstacles = obstacle_state(world.obstacles, 0.0)
+    gap = clearance(world, obstacles, world.start_pose[:, :2], config.robot.radius_m)
+    metrics = MetricsState.start(gap)
+    end = np.where(config.end_on_collision & (gap <= 0), END_COLLISION, END_RUNNING)
+    return SimState(
+        k=0,
+        pose=world.start_pose.astype(float).copy(),
+        wheel_speeds_mps=np.zeros((b, 2)),
+        encoders=EncoderState.zeros(b),
+        est_pose=world.start_pose.astype(float).copy(),
+        est_wheel_speeds_mps=np.zeros((b, 2)),
+        tracks=TrackState.empty(b, config.perception.n_slots),
+        waypoint_index=np.zeros(b, dtype=np.int64),
+        mode=np.full(b, MODE_TFLC, np.int8),
+        obstacles=obstacles,
+        end_reason=end.astype(np.int8),
+        end_time_s=np.where(end != END_RUNNING, 0.0, np.nan),
+        metrics=metrics,
+    )
+
+
+def step(config: RolloutConfig, world: World, state: SimState, policy: Policy,
+         rng: np.random.Generator) -> tuple[SimState, Observation, Action]:
+    """One control period (module docstring, steps 1-7). Pure apart from calling ``policy``."""
+    robot, dt = config.robot, config.robot.control_period_s
+    t = state.k * dt
+    running = state.running
+    obs_now = state.obstacles
+    angles = beam_angles(config.lidar)
+    exact = cast_rays(state.pose, angles, world.walls, world.wall_valid, obs_now.centre_xy,
+                      obs_now.radius_m, obs_now.active)  # 1. (B, R)
+    ranges = scan(config.lidar, exact, rng if config.sensor_noise else None)
+    seen_pose = state.pose if config.oracle else state.est_pose
+    tracks, perceived = perceive(config.perception, state.tracks, ranges, angles, seen_pose, t)
+    if config.oracle:
+        perceived = _oracle_obstacles(obs_now, tracks)
+    index, arrived = advance_waypoints(state.waypoint_index, seen_pose[:, :2], world.waypoints,
+                                       world.n_waypoints, config.reach_m,
+                                       config.goal_tolerance_m)  # 3.
+    index = np.where(running, index, state.waypoint_index)
+    arrived = arrived & running
+    driving = running & ~arrived
+    rows = np.arange(world.batch)
+    obs = Observation(
+        t_s=t, dt_s=dt, est_pose=seen_pose, est_wheel_speeds_mps=state.est_wheel_speeds_mps,
+        target_xy=world.waypoints[rows, index], target_is_goal=index == world.n_waypoints - 1,
+        waypoint_index=index, arrived=arrived, running=running, obstacles=perceived,
+        ranges_m=ranges, angles_rad=angles, prev_mode=state.mode,
+        true_pose=state.pose if config.oracle else None,
+    )
+    action = policy(obs)  # 4.
+    command = np.where(driving[:, None], action.wheel_speeds_mps, 0.0)
+    wheels = limit_wheel_speeds(robot, command, state.wheel_speeds_mps)  # 5.
+    wheels = np.where(driving[:, None], wheels, 0.0)  # ended episodes stand still
+    rotation = wheels * dt  # (B, 2) rim travel of each wheel [m]
+    ground = rotation
+    if config.wheel_slip_std > 0:
+        ground = rotation * (1.0 + config.wheel_slip_std * rng.standard_normal(rotation.shape))
+    pose = euler_step(state.pose, ground, robot.track_width_m)  # 6. Eqs. (4)-(6)
+    encoders, dticks = encoder_step(robot, state.encoders, rotation)
+    est_pose = dead_reckon(robot, state.est_pose, dticks)  # Eqs. (7)-(9)
+    est_wheels = dticks * robot.metres_per_tick / dt
+
+    t_next = (state.k + 1) * dt
+    obs_next = obstacle_state(world.obstacles, t_next)  # 7.
+    gap = clearance(world, obs_next, pose[:, :2], robot.radius_m)
+    moved = np.hypot(pose[:, 0] - state.pose[:, 0], pose[:, 1] - state.pose[:, 1])
+    v = 0.5 * (ground[:, 0] + ground[:, 1]) / dt  # true forward speed [m/s]
+    omega = (ground[:, 1] - ground[:, 0]) / (robot.track_width_m * dt)  # [rad/s]
+    mode = np.where(driving, action.mode,
+                    np.where(arrived | (state.end_reason == END_ARRIVED), MODE_ARRIVED,
+                             MODE_STOP)).astype(np.int8)
+    metrics = accumulate(state.metrics, driving, moved, v, omega, gap, mode, t_next, dt,
+                         oaflc_mode=MODE_OAFLC)
+    end = np.where(arrived, END_ARRIVED, state.end_reason)
+    end_time = np.where(arrived, t, state.end_time_s)
+    hit = driving & (gap <= 0) & config.end_on_collision
+    out_of_time = driving & ~hit & (t_next >= config.max_time_s - 1e-9)
+    end = np.where(hit, END_COLLISION, np.where(out_of_time, END_TIMEOUT, end))
+    end_time = np.where(hit | out_of_time, t_next, end_time)
+    new = SimState(
+        k=state.k + 1, pose=pose, wheel_speeds_mps=wheels, encoders=encoders, est_pose=est_pose,
+        est_wheel_speeds_mps=est_wheels, tracks=tracks, waypoint_index=index, mode=mode,
+        obstacles=obs_next, end_reason=end.astype(np.int8), end_time_s=end_time,
+        metrics=metrics,
+    )
+    return new, obs, action
+
+
+def _oracle_obstacles(true: ObstacleState, tracks: TrackState) -> ObstacleEstimates:
+    """True obstacles followed by the perceived wall pieces."""
+    walls = tracks.valid & tracks.structure
+    return ObstacleEstimates(
+        centre_xy=np.concatenate([true.centre_xy, np.where(walls[..., None],
+                                                           tracks.centre_xy, 0.0)], axis=1),
+        radius_m=np.concatenate([true.radius_m, np.where(walls, tracks.radius_m, 0.0)], axis=1),
+        velocity_xy=np.concatenate([true.velocity_xy, np.zeros_like(tracks.velocity_xy)], axis=1),
+        valid=np.concatenate([true.active, walls], axis=1),
+    )
+
+
+def rollout(world: World, policy: Policy, config: RolloutConfig | None = None,
+            rng: np.random.Generator | int | None = 0) -> RolloutResult:
+    """Run every episode of ``world`` to its end (or the time limit).
+
+    Args:
+        world: B episodes.
+        policy: called once per control period with the whole batch (ended episodes included,
+            their commands are ignored).
+        config: rollout constants; defaults to ``RolloutConfig()``.
+        rng: a Generator or a seed for lidar noise and wheel slip.
+    """
+    config = config or RolloutConfig()
+    rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    state = init_state(config, world)
+    rec: dict[str, list] = {key: [] for key in ("pose", "est", "speed", "mode", "running",
+                                                "obs", "active", "perceived")}
+
+    def keep(s: SimState) -> None:
+        rec["pose"].append(s.pose)
+        rec["est"].append(s.est_pose)
+        rec["speed"].append(s.est_wheel_speeds_mps.mean(axis=1))
+        rec["running"].append(s.running)
+        rec["obs"].append(s.obstacles.centre_xy)
+        rec["active"].append(s.obstacles.active)
+
+    if config.record:
+        keep(state)
+    for _ in range(config.n_steps):
+        if not state.running.any():
+            break
+        state, obs, _action = step(config, world, state, policy, rng)
+        if config.record:
+            keep(state)
+            rec["mode"].append(state.mode)
+            rec["perceived"].append(obs.obstacles)
+    t_end = state.k * config.robot.control_period_s
+    end_time = np.where(np.isnan(state.end_time_s), t_end, state.end_time_s)
+    goal_error = np.hypot(*(state.pose[:, :2] - world.goal_xy).T)
+    metrics = finalize(state.metrics, state.end_reason, end_time, goal_error,
+                       route_length(world), np.minimum(state.waypoint_index,
+                                                       world.n_waypoints - 1))
+    trajectory = None
+    if config.record:
+        n = len(rec["pose"])
+        trajectory = Trajectory(
+            t_s=np.arange(n) * config.robot.control_period_s,
+            pose=np.stack(rec["pose"], axis=1),
+            est_pose=np.stack(rec["est"], axis=1),
+            est_speed_mps=np.stack(rec["speed"], axis=1),
+            mode=(np.stack(rec["mode"], axis=1) if rec["mode"]
+                  else np.zeros((world.batch, 0), np.int8)),
+            running=np.stack(rec["running"], axis=1),
+            obstacle_xy=np.stack(rec["obs"], axis=1),
+            obstacle_active=np.stack(rec["active"], axis=1),
+            perceived=rec["perceived"],
+        )
+    return RolloutResult(metrics=metrics, final=state, trajectory=trajectory)
