@@ -1,0 +1,119 @@
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+from conftest import DummyGeneratorParams, base_data
+
+from tuning.config import (
+    CmaesSampler,
+    ConfigError,
+    Nsga2Sampler,
+    TpeSampler,
+    config_from_data,
+    dump_config,
+    get_sampler_config,
+    load_config,
+)
+
+
+def test_defaults_fill_every_section(tmp_path: Path) -> None:
+    config = config_from_data(base_data(tmp_path))
+    assert isinstance(config.scenarios.generator, DummyGeneratorParams)
+    assert isinstance(config.search.sampler, CmaesSampler)
+    assert config.search.sampler.sigma0 == 0.2
+    assert config.robot.radius_m == 0.2 and config.lidar.n_beams == 400
+    assert config.search.budget == 1 + 4 * 6
+    assert config.run_dir == tmp_path / "results" / "sphere"
+    assert config.study_name == "sphere"
+
+
+def test_resolved_config_round_trips(tmp_path: Path) -> None:
+    config = config_from_data(base_data(tmp_path, cost={"smoothness": 0.5},
+                                        search={"sampler": "tpe"}))
+    path = tmp_path / "resolved.yaml"
+    dump_config(config, path)
+    data = yaml.safe_load(path.read_text())
+    assert data["search"]["sampler"]["type"] == "tpe"
+    assert data["scenarios"]["generator"]["type"] == "dummy"
+    assert load_config(path) == config
+
+
+def test_sampler_shorthand_and_registry() -> None:
+    assert get_sampler_config("tpe") is TpeSampler
+    assert get_sampler_config("nsga2") is Nsga2Sampler
+    with pytest.raises(KeyError, match="known"):
+        get_sampler_config("nope")
+
+
+def test_overrides_are_validated_like_the_file(tmp_path: Path) -> None:
+    path = tmp_path / "c.yaml"
+    path.write_text(yaml.safe_dump(base_data(tmp_path)))
+    config = load_config(path, {"search.seed": 7, "storage.url": "postgresql://u@h/db"})
+    assert config.search.seed == 7 and config.storage.url == "postgresql://u@h/db"
+    with pytest.raises(ConfigError, match="n_jobs must be >= 1, got 0"):
+        load_config(path, {"n_jobs": 0})
+
+
+@pytest.mark.parametrize(
+    ("sections", "message"),
+    [
+        ({"search": {"population": 2}}, "search.population must be >= 4, got 2"),
+        ({"search": {"generations": 1.5}}, "search.generations must be an integer, got 1.5"),
+        ({"search": {"sampler": {"type": "bayes"}}},
+         "search.sampler.type must be one of cmaes, nsga2, sep-cmaes, tpe, got 'bayes'"),
+        ({"search": {"sampler": {"type": "cmaes", "sigma0": 0}}},
+         "search.sampler.sigma0 must be > 0.0, got 0.0"),
+        ({"search": {"sampler": {"type": "cmaes", "popsize": 3}}},
+         "search.sampler.popsize is not a known field; allowed: sigma0, separable"),
+        ({"search": {"sampler": "nsga2"}}, "nsga2 needs at least two objectives"),
+        ({"search": {"objectives": ["cost", "path_ratio"]}}, "CMA-ES minimises one objective"),
+        ({"search": {"objectives": ["speed"]}}, "'speed' is not one of cost, path_ratio"),
+        ({"robot": {"radius_m": -0.1}}, "robot.radius_m must be a finite number > 0"),
+        ({"robot": {"wheels": 3}}, "robot.wheels is not a known field"),
+        ({"lidar": {"n_beams": "many"}}, "lidar.n_beams must be an integer, got 'many'"),
+        ({"cost": {"collision": -1}}, "cost.collision must be >= 0.0, got -1"),
+        ({"scenarios": {"generator": {"type": "dummy", "n_obstacles": -2}}},
+         "scenarios.generator: n_obstacles must be >= 0, got -2"),
+        ({"scenarios": {"generator": {"type": "dummy", "n_obstacle": 2}}},
+         "scenarios.generator.n_obstacle is not a known field; allowed: n_obstacles"),
+        ({"scenarios": {"generator": {"n_obstacles": 2}}},
+         "scenarios.generator must be a mapping with a 'type' key"),
+        ({"scenarios": {"generator": {"type": "dummy"}, "train": {"count": 0}}},
+         "scenarios.train.count must be >= 1, got 0"),
+        ({"scenarios": {"generator": {"type": "dummy"}, "validation": {"seed": 0},
+                        "train": {"seed": 0}}}, "need different seeds"),
+        ({"controller": {"start": "baseline"}}, "controller.start must be 'paper' or a path"),
+        ({"controller": {"start": "missing.json"}}, "controller.start: no such file"),
+        ({"storage": {"url": "redis://h"}}, "storage.url must be a file path or a postgresql"),
+        ({"name": "a b"}, "name must be letters"),
+        ({"n_jobs": True}, "n_jobs must be an integer, got True"),
+        ({"colour": "red"}, "colour is not a known field"),
+    ],
+)
+def test_bad_values_name_the_dotted_field(tmp_path: Path, sections: dict, message: str) -> None:
+    with pytest.raises(ConfigError) as info:
+        config_from_data(base_data(tmp_path, **sections))
+    assert message in str(info.value)
+
+
+def test_missing_required_section(tmp_path: Path) -> None:
+    data = base_data(tmp_path)
+    del data["scenarios"]
+    with pytest.raises(ConfigError, match="^scenarios is required$"):
+        config_from_data(data)
+
+
+def test_controller_start_path_is_relative_to_the_config(tmp_path: Path) -> None:
+    (tmp_path / "start.json").write_text("{}")
+    path = tmp_path / "c.yaml"
+    path.write_text(yaml.safe_dump(base_data(tmp_path, controller={"start": "start.json"})))
+    assert load_config(path).controller.start == str(tmp_path / "start.json")
+
+
+def test_yaml_is_read_safely(tmp_path: Path) -> None:
+    path = tmp_path / "c.yaml"
+    path.write_text("!!python/object/apply:os.system ['true']\n")
+    with pytest.raises(yaml.YAMLError):
+        load_config(path)

@@ -1,0 +1,40 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tuning.config import CostConfig
+from tuning.cost import objective_values, scalar_cost, summarise
+
+
+def _metrics() -> dict[str, np.ndarray]:
+    return {
+        "path_ratio": np.array([[1.0, 1.2], [1.5, np.nan]]),
+        "collision": np.array([[False, True], [False, False]]),
+        "timeout": np.array([[False, False], [True, True]]),
+        "clearance_m": np.array([[0.5, 0.3], [0.2, 0.2]]),
+    }
+
+
+def test_scalar_cost_is_the_weighted_sum_of_means_and_nan_is_inf() -> None:
+    cost = scalar_cost(_metrics(), CostConfig(path_ratio=1.0, collision=10.0, timeout=5.0))
+    assert cost[0] == pytest.approx(1.1 + 10.0 * 0.5)
+    assert cost[1] == np.inf
+
+
+def test_summary_adds_success_rate() -> None:
+    summary = summarise(_metrics())
+    np.testing.assert_allclose(summary["success"], [0.5, 0.0])
+    np.testing.assert_allclose(summary["collision"], [0.5, 0.0])
+
+
+def test_several_objectives_are_columns_and_clearance_is_negated() -> None:
+    values = objective_values(_metrics(), CostConfig(), ("collision", "clearance"))
+    np.testing.assert_allclose(values, [[0.5, -0.4], [0.0, -0.2]])
+
+
+def test_missing_metric_names_the_contract() -> None:
+    with pytest.raises(KeyError, match="timeout"):
+        scalar_cost({"path_ratio": np.ones((1, 1)), "collision": np.zeros((1, 1))}, CostConfig())
+    with pytest.raises(KeyError, match="smoothness"):
+        scalar_cost(_metrics(), CostConfig(smoothness=1.0))

@@ -1,0 +1,61 @@
+"""``fuzzynav tune CONFIG``: tune a controller, resumably, on one or many machines."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+HELP = "tune a controller with the config's sampler; rerun to resume"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("config", help="YAML config, e.g. configs/warehouse.yaml")
+    parser.add_argument("--storage", metavar="URL",
+                        help="journal file path or postgresql://user@host/db to share a study "
+                             "between workers (default: results/<name>/journal.log)")
+    parser.add_argument("--study", metavar="NAME",
+                        help="study name; workers with the same storage and name cooperate")
+    parser.add_argument("--seed", type=int, help="this worker's seed (default: search.seed)")
+    parser.add_argument("--n-jobs", type=int, metavar="N",
+                        help="processes per generation (default: the config's n_jobs)")
+    parser.add_argument("--out", metavar="DIR",
+                        help="results directory for this run (default: results/<name>)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from tuning import objective as objective_module
+    from tuning.config import ConfigError, load_config
+    from tuning.run import run_tuning
+
+    try:
+        base = load_config(args.config)
+        overrides: dict[str, object] = {}
+        if args.storage is not None:
+            overrides["storage.url"] = args.storage
+        if args.study is not None:
+            overrides["storage.study"] = args.study
+        if args.seed is not None:
+            overrides["search.seed"] = args.seed
+        if args.n_jobs is not None:
+            overrides["n_jobs"] = args.n_jobs
+        if args.out is not None:
+            # The run directory becomes DIR; the study keeps the config's name.
+            out = Path(args.out)
+            overrides.update({"results_dir": str(out.parent), "name": out.name})
+            overrides.setdefault("storage.study", base.study_name)
+        config = load_config(args.config, overrides) if overrides else base
+    except (ConfigError, OSError) as err:
+        print(f"fuzzynav tune: {err}", file=sys.stderr)
+        return 2
+    objective = objective_module.build_objective(config)
+    result = run_tuning(config, objective, progress=False if args.no_progress else None,
+                        handle_sigint=True)
+    outcome = result.outcome
+    state = "stopped early" if outcome.interrupted else "done"
+    print(f"{state}: {outcome.n_complete} complete trials in study "
+          f"{outcome.study.study_name!r}; outputs in {result.run_dir}", file=sys.stderr)
+    return 0
+
