@@ -46,20 +46,33 @@ def trapezoid_membership(
     Returns:
         (B, M) memberships in [0, 1].
     """
-    x = np.asarray(x, dtype=float)[:, None]  # (B, 1)
-    a, b, c, d = np.moveaxis(np.asarray(abcd, dtype=float), -1, 0)  # each (M,) or (B, M)
+    # Label-major internally, (M, B): the broadcasts then run along the long batch axis.
+    x = np.asarray(x, dtype=float)[None, :]  # (1, B)
+    a, b, c, d = np.asarray(abcd, dtype=float).T  # each (M,) or (M, B)
+    if a.ndim == 1:
+        a, b, c, d = a[:, None], b[:, None], c[:, None], d[:, None]  # (M, 1)
     with np.errstate(invalid="ignore"):
         # fmax ignores the NaN of (-inf) - (-inf) and (+inf) - (+inf) on shoulders.
         inv_rise = 1.0 / np.fmax(b - a, _TINY)
         inv_fall = 1.0 / np.fmax(d - c, _TINY)
         step_rise = (b - a <= _TINY).astype(float)  # vertical edge: 1 from the edge point on
         step_fall = (d - c <= _TINY).astype(float)
+    # Adding a zero step changes nothing; skip it when no label has a vertical edge.
+    has_rise, has_fall = bool(step_rise.any()), bool(step_fall.any())
 
     def one(xs: np.ndarray) -> np.ndarray:
-        rise = (xs - a) * inv_rise + step_rise
-        fall = (d - xs) * inv_fall + step_fall
-        return np.clip(np.minimum(rise, fall), 0.0, 1.0)
+        # In place: these are the hot path's (M, B) temporaries.
+        rise = np.subtract(xs, a)
+        rise *= inv_rise
+        if has_rise:
+            rise += step_rise
+        fall = np.subtract(d, xs)
+        fall *= inv_fall
+        if has_fall:
+            fall += step_fall
+        np.minimum(rise, fall, out=rise)
+        return np.clip(rise, 0.0, 1.0, out=rise)
 
     if period is None:
-        return one(x)
-    return np.maximum(np.maximum(one(x), one(x - period)), one(x + period))
+        return one(x).T  # (B, M), a view
+    return np.maximum(np.maximum(one(x), one(x - period)), one(x + period)).T

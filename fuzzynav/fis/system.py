@@ -208,26 +208,55 @@ def evaluate(system: FuzzySystem, x: np.ndarray) -> np.ndarray:
             f"({x[bad.any(axis=1)][0, col]})"
         )
     memberships = [v.membership(x[:, k]) for k, v in enumerate(system.inputs)]
+    if system.defuzzifier == "weighted_average" and system.and_operator == "product":
+        return _weighted_average_product(system, memberships)
     w = firing_strengths(memberships, system.and_operator)  # (B, N)
     if system.defuzzifier == "weighted_average":
-        return _weighted_average(system, memberships, w)
+        return _weighted_average(system, w)
     return _centroid_outputs(system, w)
 
 
-def _weighted_average(
-    system: FuzzySystem, memberships: list[np.ndarray], w: np.ndarray
-) -> np.ndarray:
+def _weighted_average_product(system: FuzzySystem, memberships: list[np.ndarray]) -> np.ndarray:
+    """Weighted average under the product AND without the (B, N) firing tensor.
+
+    The numerator ``sum_n w_n c_n`` with ``w_n = mu_1[i_1] ... mu_n[i_n]`` factorises into one
+    contraction per input, ``((mu_1 @ C) * mu_2).sum(...)...``, and so does the total strength.
+    """
+    c = np.asarray(system.consequents, dtype=float)
+    n_out, b = len(system.outputs), memberships[0].shape[0]
+    mu0 = memberships[0]  # (B, M_1)
+    m0 = mu0.shape[1]
+    if c.ndim == len(system.inputs) + 1:  # shared by the batch: one matrix product
+        rest = c.reshape(n_out, m0, -1)  # (O, M_1, R)
+        num = mu0 @ rest.transpose(1, 0, 2).reshape(m0, -1)  # (B, O * R)
+    else:  # one rule table per batch element
+        rest = c.reshape(b, n_out, m0, -1)  # (B, O, M_1, R)
+        num = np.einsum("bi,boir->bor", mu0, rest)
+    num = num.reshape(b, n_out, -1)  # (B, O, M_2 ... M_n)
+    for mu in memberships[1:]:
+        m = mu.shape[1]
+        num = np.einsum("boir,bi->bor", num.reshape(b, n_out, m, -1), mu)  # (B, O, R / M_k)
+    num = num.reshape(b, n_out)
+    # The product's total strength factorises over the inputs (a matrix-vector product sums a
+    # short axis faster than .sum(axis=1)).
+    total = memberships[0] @ np.ones(m0)  # (B,)
+    for mu in memberships[1:]:
+        total *= mu @ np.ones(mu.shape[1])
+    return _normalise(system, num, total)
+
+
+def _weighted_average(system: FuzzySystem, w: np.ndarray) -> np.ndarray:
     n_out = len(system.outputs)
     c = np.asarray(system.consequents, dtype=float)
     if c.ndim == len(system.inputs) + 1:  # shared by the batch: one matrix product
         num = w @ c.reshape(n_out, -1).T  # (B, O)
     else:  # one rule table per batch element
         num = np.einsum("bn,bon->bo", w, c.reshape(c.shape[0], n_out, -1))
-    if system.and_operator == "product":
-        # The product's total strength factorises over the inputs.
-        total = np.prod([mu.sum(axis=1) for mu in memberships], axis=0)  # (B,)
-    else:
-        total = w.sum(axis=1)
+    return _normalise(system, num, w.sum(axis=1))
+
+
+def _normalise(system: FuzzySystem, num: np.ndarray, total: np.ndarray) -> np.ndarray:
+    """(B, O) numerators over (B,) total strengths; the fallback where nothing fired."""
     fired = total > system.eps
     out = num / np.where(fired, total, 1.0)[:, None]
     return np.where(fired[:, None], out, system.fallback_values())
