@@ -21,6 +21,7 @@ from fuzzynav import __version__
 # subcommand name -> (module, one-line help). The help is repeated here so that
 # ``fuzzynav --help`` imports nothing heavy. Adding a subcommand is one entry.
 _SUBCOMMANDS: dict[str, tuple[str, str]] = {
+    "tune": ("tuning.cli", "Tune a controller with the config's sampler; rerun to resume."),
     "drive": ("fuzzynav.hardware.cli", "Drive the robot to a goal with a controller file."),
     "plot-log": ("fuzzynav.plots.drive_log", "Draw a drive log as a PNG."),
 }

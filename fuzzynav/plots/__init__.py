@@ -1,0 +1,1 @@
+"""Figures, kept out of the core's import path: each module imports matplotlib itself."""

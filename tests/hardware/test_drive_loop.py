@@ -1,0 +1,229 @@
+"""The drive loop on emulated hardware with a test-double controller: arrival, the log, and every
+way the motors must be stopped (silent lidar, closed ports, a controller exception, Ctrl-C)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import threading
+import time
+import types
+from contextlib import contextmanager
+
+import numpy as np
+import pytest
+from hardware_rig import GoToGoal, Rig
+
+from fuzzynav.cli import main
+from fuzzynav.hardware.drive import (
+    DriveConfig,
+    DriveLog,
+    WatchdogTimeout,
+    drive,
+    read_drive_log,
+)
+from fuzzynav.hardware.lidar import LidarError, RPLidarA2
+from fuzzynav.hardware.motors import MotorBoard, MotorLinkError
+
+WATCHDOG_S = 0.5
+STOP_MARGIN_S = 0.5  # allowance for a loaded machine on top of the watchdog [s]
+
+
+@contextmanager
+def devices(rig: Rig):
+    lidar = RPLidarA2(rig.lidar.port, clock=rig.clock)
+    motors = MotorBoard.open(rig.board.port, timeout_s=0.5)
+    try:
+        yield lidar, motors
+    finally:
+        lidar.close()
+        motors.close()
+
+
+@contextmanager
+def after(delay_s: float, action):
+    """Run ``action`` in a timer thread ``delay_s`` after entering; record when it ran."""
+    fired: list[float] = []
+
+    def fire() -> None:
+        fired.append(time.monotonic())
+        action()
+
+    timer = threading.Timer(delay_s, fire)
+    timer.start()
+    try:
+        yield fired
+    finally:
+        timer.cancel()
+        timer.join()
+
+
+def _drive(rig: Rig, controller, log_path=None, goal=(2.0, 0.0), **config):
+    log = DriveLog(log_path) if log_path else None
+    try:
+        with devices(rig) as (lidar, motors):
+            return drive(controller, lidar, motors, [goal], config=DriveConfig(**config),
+                         log=log, clock=rig.clock)
+    finally:
+        if log:
+            log.close()
+
+
+def _moving_then_stopped(rig: Rig, fault_real_s: float, limit_s: float,
+                         reason: str | None = None) -> float:
+    """Seconds from the fault to the first stop of the wheels (by ``reason``, if given);
+    checks they were moving before."""
+    assert any(c[0] == "SPD" and c[1:] != ["0", "0"] for c in rig.board.commands)
+    stop = next((s for s in rig.board.stops if s.real_s >= fault_real_s
+                 and reason in (None, s.reason)), None)
+    assert stop is not None, "the motors were never stopped"
+    assert rig.robot.command == (0.0, 0.0)
+    elapsed = stop.real_s - fault_real_s
+    assert elapsed < limit_s, f"stopped {elapsed:.3f} s after the fault"
+    return elapsed
+
+
+def test_drive_reaches_a_goal_and_logs_every_step(rig: Rig, tmp_path) -> None:
+    log_path = tmp_path / "drive.jsonl"
+    controller = GoToGoal(robot=rig.robot.params, speed_mps=0.3)
+    result = _drive(rig, controller, log_path, goal=(1.0, 0.5))
+    assert result.reason == "arrived"
+    x, y, _ = rig.robot.pose()
+    assert np.hypot(x - 1.0, y - 0.5) < 0.25
+    assert rig.robot.command == (0.0, 0.0)
+    assert rig.board.commands[-1] == ["STOP"]
+    ticks = [c["ticks"] for c in controller.calls]
+    assert ticks[0] == (0, 0) or max(abs(v) for v in ticks[0]) < 50  # counted from the start
+
+    records = read_drive_log(log_path)
+    steps = [r for r in records if r["event"] == "step"]
+    assert records[0]["event"] == "start" and records[0]["waypoints"] == [[1.0, 0.5]]
+    assert records[0]["robot"]["track_width_m"] == rig.robot.params.track_width_m
+    assert records[-1]["event"] == "stop" and records[-1]["reason"] == "arrived"
+    assert len(steps) == result.steps == len(controller.calls)
+    assert steps[-1]["mode"] == "ARRIVED"
+    first = steps[0]
+    assert first["scan"]["n"] == 90 and first["scan"]["valid"] == 90
+    assert 2.9 < first["scan"]["min_range_m"] < 3.1  # the room's walls are 3 m away
+    assert set(first) >= {"t", "pose", "ticks", "mode", "v_left", "v_right", "v", "omega"}
+    assert np.all(np.diff([s["t"] for s in steps]) > 0)
+
+
+def test_plot_log_writes_a_png(rig: Rig, tmp_path) -> None:
+    log_path = tmp_path / "drive.jsonl"
+    _drive(rig, GoToGoal(robot=rig.robot.params, speed_mps=0.4), log_path, goal=(0.6, -0.3))
+    png = tmp_path / "plots" / "drive.png"
+    assert main(["plot-log", str(log_path), "--out", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_silent_lidar_trips_the_watchdog(rig: Rig, tmp_path) -> None:
+    log_path = tmp_path / "drive.jsonl"
+    # The board's own watchdog would stop the wheels first; here the host's is under test.
+    with after(0.6, rig.lidar.silence) as fired, pytest.raises(WatchdogTimeout):
+        _drive(rig, GoToGoal(robot=rig.robot.params), log_path, goal=(2.5, 0.0),
+               watchdog_s=WATCHDOG_S, board_watchdog_s=5.0)
+    elapsed = _moving_then_stopped(rig, fired[0], WATCHDOG_S + STOP_MARGIN_S, reason="STOP")
+    assert elapsed > WATCHDOG_S - 0.2  # not before the watchdog time (one revolution earlier)
+    assert read_drive_log(log_path)[-1]["reason"] == "watchdog"
+
+
+def test_board_watchdog_backs_up_a_silent_lidar(rig: Rig) -> None:
+    with after(0.6, rig.lidar.silence) as fired, pytest.raises(WatchdogTimeout):
+        _drive(rig, GoToGoal(robot=rig.robot.params), goal=(2.5, 0.0), board_watchdog_s=0.3)
+    limit = rig.clock.real_seconds(0.3) + STOP_MARGIN_S
+    _moving_then_stopped(rig, fired[0], limit, reason="watchdog")
+
+
+def test_closed_lidar_port_stops_the_motors(rig: Rig, tmp_path) -> None:
+    log_path = tmp_path / "drive.jsonl"
+    with after(0.6, rig.lidar.close_port) as fired, pytest.raises(LidarError):
+        _drive(rig, GoToGoal(robot=rig.robot.params), log_path, goal=(2.5, 0.0),
+               board_watchdog_s=5.0)
+    _moving_then_stopped(rig, fired[0], STOP_MARGIN_S, reason="STOP")
+    assert read_drive_log(log_path)[-1]["reason"] == "lidar_error"
+
+
+def test_controller_exception_stops_the_motors(rig: Rig, tmp_path) -> None:
+    log_path = tmp_path / "drive.jsonl"
+    controller = GoToGoal(robot=rig.robot.params, fail_at_step=8)
+    t0 = time.monotonic()
+    with pytest.raises(RuntimeError, match="controller failure"):
+        _drive(rig, controller, log_path, goal=(2.5, 0.0), board_watchdog_s=5.0)
+    _moving_then_stopped(rig, t0, 10.0, reason="STOP")
+    assert rig.board.commands[-1] == ["STOP"]
+    stop = read_drive_log(log_path)[-1]
+    assert stop["reason"] == "exception" and "controller failure" in stop["error"]
+
+
+def test_keyboard_interrupt_stops_the_motors(rig: Rig, tmp_path) -> None:
+    assert threading.current_thread() is threading.main_thread()
+    log_path = tmp_path / "drive.jsonl"
+    with after(0.6, lambda: os.kill(os.getpid(), signal.SIGINT)) as fired, \
+            pytest.raises(KeyboardInterrupt):
+        _drive(rig, GoToGoal(robot=rig.robot.params), log_path, goal=(2.5, 0.0),
+               board_watchdog_s=5.0)
+    _moving_then_stopped(rig, fired[0], STOP_MARGIN_S, reason="STOP")
+    assert read_drive_log(log_path)[-1]["reason"] == "interrupted"
+
+
+def test_motor_link_failure_is_reported(rig: Rig, tmp_path) -> None:
+    log_path = tmp_path / "drive.jsonl"
+    with after(0.6, rig.board.close_port), pytest.raises(MotorLinkError):
+        _drive(rig, GoToGoal(robot=rig.robot.params), log_path, goal=(2.5, 0.0))
+    stop = read_drive_log(log_path)[-1]
+    assert stop["reason"] == "motor_error" and stop["stop_error"]
+
+
+def test_silent_lidar_at_open_is_refused(rig: Rig) -> None:
+    rig.lidar.silence()
+    with pytest.raises(LidarError):  # the client cannot even read the device's health
+        _drive(rig, GoToGoal(robot=rig.robot.params))
+    assert rig.robot.command == (0.0, 0.0)
+
+
+def test_time_limit(rig: Rig) -> None:
+    result = _drive(rig, GoToGoal(robot=rig.robot.params, speed_mps=0.05), goal=(2.5, 0.0),
+                    max_time_s=0.5)
+    assert result.reason == "time_limit" and 0.5 <= result.duration_s < 1.5
+    assert rig.robot.command == (0.0, 0.0)
+
+
+@pytest.fixture
+def double_runtime(monkeypatch, rig: Rig):
+    """``fuzzynav.runtime`` replaced by a module whose Controller.load gives the test double."""
+    loaded: list[GoToGoal] = []
+
+    class Controller:
+        @staticmethod
+        def load(path):
+            controller = GoToGoal(robot=rig.robot.params, speed_mps=0.3)
+            loaded.append(controller)
+            return controller
+
+    monkeypatch.setitem(sys.modules, "fuzzynav.runtime",
+                        types.SimpleNamespace(Controller=Controller))
+    return loaded
+
+
+def test_cli_drive_wires_ports_route_and_log(rig: Rig, double_runtime, tmp_path) -> None:
+    log_path = tmp_path / "cli.jsonl"
+    code = main(["drive", str(tmp_path / "controller.json"), "--lidar", rig.lidar.port,
+                 "--motors", rig.board.port, "--waypoint", "0.8,0.4", "--goal", "1.2,0.0",
+                 "--log", str(log_path), "--time-scale", str(rig.clock.scale)])
+    assert code == 0
+    records = read_drive_log(log_path)
+    assert records[0]["waypoints"] == [[0.8, 0.4], [1.2, 0.0]]
+    assert records[0]["lidar_port"] == rig.lidar.port
+    assert records[-1]["reason"] == "arrived"
+    assert rig.robot.command == (0.0, 0.0)
+
+
+def test_cli_drive_exit_code_on_watchdog(rig: Rig, double_runtime, tmp_path, capsys) -> None:
+    with after(0.6, rig.lidar.silence):
+        code = main(["drive", "c.json", "--lidar", rig.lidar.port, "--motors", rig.board.port,
+                     "--goal", "2.5,0", "--time-scale", str(rig.clock.scale)])
+    assert code == 1
+    assert "no lidar scan" in capsys.readouterr().err
+    assert rig.robot.command == (0.0, 0.0)
