@@ -24,6 +24,7 @@ _SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "tune": ("tuning.cli", "Tune a controller with the config's sampler; rerun to resume."),
     "drive": ("fuzzynav.hardware.cli", "Drive the robot to a goal with a controller file."),
     "plot-log": ("fuzzynav.plots.drive_log", "Draw a drive log as a PNG."),
+    "export": ("fuzzynav.export_cli", "Write a controller's fuzzy systems as FLL or .fis files."),
 }
 
 
