@@ -81,7 +81,8 @@ def _flatten(system: FuzzySystem) -> _Flat:
     rules = []
     for n, combo in enumerate(itertools.product(*(range(len(v.labels)) for v in system.inputs))):
         then = tuple(float(t) for t in table[:, n])
-        for terms in itertools.product(*(inp.parts[i] for inp, i in zip(inputs, combo, strict=True))):
+        parts = (inp.parts[i] for inp, i in zip(inputs, combo, strict=True))
+        for terms in itertools.product(*parts):
             rules.append(_Rule(n, terms, then))
     return _Flat(
         name=system.name,

@@ -18,11 +18,18 @@ _EXTENSIONS = {"fll": ".fll", "fis": ".fis"}
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("controller", help="controller JSON written by 'fuzzynav tune'")
-    parser.add_argument("--format", required=True, choices=sorted(_EXTENSIONS),
-                        help="fll (fuzzylite) or fis (MATLAB Fuzzy Logic Toolbox)")
-    parser.add_argument("--out", metavar="DIR|FILE",
-                        help="directory to write into, or a file name whose stem prefixes both "
-                             "files (default: beside the controller file)")
+    parser.add_argument(
+        "--format",
+        required=True,
+        choices=sorted(_EXTENSIONS),
+        help="fll (fuzzylite) or fis (MATLAB Fuzzy Logic Toolbox)",
+    )
+    parser.add_argument(
+        "--out",
+        metavar="DIR|FILE",
+        help="directory to write into, or a file name whose stem prefixes both "
+        "files (default: beside the controller file)",
+    )
 
 
 def output_paths(controller: Path, fmt: str, out: str | None) -> dict[str, Path]:
