@@ -51,6 +51,7 @@ class NavigationParams:
     goal_tolerance_m: float = 0.15  # the goal counts as reached within this [m]
     gamma_m: float = 0.2  # safety factor gamma, Eq. (10) [m]
     horizon_s: float = 2.0  # collision prediction time dt, Eqs. (11)-(14) [s]
+    pass_bias_rad: float = 0.0873  # P_o is read this far to the left (keep right) [rad]
     obstacle_speed_max_mps: float = 0.3  # V_omax, Eq. (12) [m/s]
     obstacle_radius_max_m: float = 0.8  # R_o: perceived radii are capped at this [m]
 
@@ -76,6 +77,7 @@ class ControllerFile:
             oaflc=self.oaflc,
             gamma_m=np.asarray(nav.gamma_m),
             horizon_s=np.asarray(nav.horizon_s),
+            pass_bias_rad=np.asarray(nav.pass_bias_rad),
             obstacle_speed_max_mps=nav.obstacle_speed_max_mps,
             robot_radius_m=self.robot.radius_m,
             obstacle_radius_max_m=nav.obstacle_radius_max_m,
@@ -102,6 +104,7 @@ class ControllerFile:
                 **asdict(nav),
                 "gamma_m": float(params.gamma_m),
                 "horizon_s": float(params.horizon_s),
+                "pass_bias_rad": float(params.pass_bias_rad),
                 "obstacle_speed_max_mps": limits.obstacle_speed_max_mps,
             }
         )
@@ -262,7 +265,16 @@ def from_document(doc: Any) -> ControllerFile:
     lidar = _dataclass_from(LidarParams, doc["lidar"], "lidar")
     navigation = _dataclass_from(NavigationParams, doc["navigation"], "navigation")
     for f in fields(NavigationParams):
-        _expect(getattr(navigation, f.name) > 0, f"navigation.{f.name}", "must be > 0")
+        low_ok = (
+            getattr(navigation, f.name) >= 0
+            if f.name == "pass_bias_rad"
+            else getattr(navigation, f.name) > 0
+        )
+        _expect(
+            low_ok,
+            f"navigation.{f.name}",
+            "must be >= 0" if f.name == "pass_bias_rad" else "must be > 0",
+        )
     perception = doc.get("perception", {})
     _expect(isinstance(perception, dict), "perception", "must be an object")
     symmetric = doc.get("symmetric", True)

@@ -50,6 +50,7 @@ class ControllerLimits:
     max_turn_ratio: float = 0.95  # inner/outer ratio off the Z label, upper bound (< 1 turns) [-]
     gamma_range_m: tuple[float, float] = (0.05, 0.2)  # safety factor gamma, Eq. (10) [m]
     horizon_range_s: tuple[float, float] = (0.5, 4.0)  # collision prediction time dt [s]
+    pass_bias_range_rad: tuple[float, float] = (0.0, 0.35)  # keep-right bias of P_o [rad]
 
     def __post_init__(self) -> None:
         for name in (
@@ -68,6 +69,11 @@ class ControllerLimits:
             lo, hi = getattr(self, name)
             if not 0 < lo <= hi:
                 raise ValueError(f"limits.{name} must be (low, high) with 0 < low <= high")
+        lo, hi = self.pass_bias_range_rad
+        if not 0 <= lo <= hi < np.pi / 2:
+            raise ValueError(
+                "limits.pass_bias_range_rad must be (low, high), 0 <= low <= high < pi/2"
+            )
 
 
 @dataclass(frozen=True)
@@ -95,6 +101,7 @@ class ControllerParams:
     # Zones (Eqs. 10-15)
     gamma_m: np.ndarray  # (P?,) safety factor [m]
     horizon_s: np.ndarray  # (P?,) collision prediction time dt [s]
+    pass_bias_rad: np.ndarray  # (P?,) an obstacle dead ahead is avoided as if this far left [rad]
 
     @property
     def batch_shape(self) -> tuple[int, ...]:
@@ -316,6 +323,7 @@ class ParamCodec:
             ),
             _box_block("gamma_m", ["zone.gamma_m"], (), *lim.gamma_range_m),
             _box_block("horizon_s", ["zone.horizon_s"], (), *lim.horizon_range_s),
+            _box_block("pass_bias_rad", ["zone.pass_bias_rad"], (), *lim.pass_bias_range_rad),
         ]
         self._blocks = blocks
         self.names: tuple[str, ...] = tuple(n for b in blocks for n in b.names)

@@ -29,7 +29,9 @@ class RobotParams:
         _check_positive(self, "radius_m", "wheel_diameter_m", "track_width_m",
                         "max_wheel_speed_mps", "max_wheel_accel_mps2", "control_period_s")
         if int(self.ticks_per_rev) != self.ticks_per_rev or self.ticks_per_rev < 1:
-            raise ValueError(f"robot.ticks_per_rev must be a positive integer, got {self.ticks_per_rev}")
+            raise ValueError(
+                f"robot.ticks_per_rev must be a positive integer, got {self.ticks_per_rev}"
+            )
 
     @property
     def metres_per_tick(self) -> float:

@@ -61,4 +61,7 @@ def paper_baseline() -> ControllerParams:
         oaflc_behind_axis_speed=np.array([[0.40, 0.45], [0.40, 0.50]]),
         gamma_m=np.array(0.2),  # the paper's safety factor [m]
         horizon_s=np.array(2.0),  # the paper's collision prediction time dt [s]
+        # An obstacle dead ahead is treated as 5 deg to the left, so the robot keeps right
+        # (a mirror-symmetric rule table alone would drive straight at it).
+        pass_bias_rad=np.array(np.radians(5.0)),
     )

@@ -1,8 +1,11 @@
 """The switch between TFLC and OAFLC (Section IV, Fig. 2), as one batched step.
 
 TFLC drives, unless an obstacle is inside the safe zone and also inside the avoiding zone; then
-OAFLC drives, fed with the nearest such obstacle. When no obstacle is in both zones any longer,
-TFLC drives again. At the goal the wheels stop.
+OAFLC drives, fed with the nearest such obstacle. Its bearing P_o is read ``pass_bias_rad`` to
+the left: a mirror-symmetric rule table has no way to choose a side for an obstacle exactly
+ahead (both sides fire alike and the robot drives straight at it), so the navigator breaks the
+tie by the keep-right convention; the fuzzy systems themselves stay symmetric. When no obstacle
+is in both zones any longer, TFLC drives again. At the goal the wheels stop.
 """
 
 from __future__ import annotations
@@ -53,6 +56,9 @@ class FuzzyNavigator:
     oaflc: FuzzySystem
     gamma_m: np.ndarray  # (B?,) safety factor, Eq. (10) [m]
     horizon_s: np.ndarray  # (B?,) collision prediction time dt, Eqs. (11)-(14) [s]
+    pass_bias_rad: (
+        np.ndarray
+    )  # (B?,) P_o is read this far to the left: dead ahead, keep right [rad]
     obstacle_speed_max_mps: float = 0.3  # V_omax, Eq. (12) [m/s]
     robot_radius_m: float = 0.2  # R_p [m]
     obstacle_radius_max_m: float = 0.8  # R_o: perceived radii are capped at this [m]
@@ -70,6 +76,7 @@ class FuzzyNavigator:
             oaflc=build_oaflc(params, limits),
             gamma_m=np.asarray(params.gamma_m, dtype=float),
             horizon_s=np.asarray(params.horizon_s, dtype=float),
+            pass_bias_rad=np.asarray(params.pass_bias_rad, dtype=float),
             obstacle_speed_max_mps=limits.obstacle_speed_max_mps,
             robot_radius_m=robot_radius_m,
             obstacle_radius_max_m=obstacle_radius_max_m,
@@ -119,6 +126,7 @@ class FuzzyNavigator:
             o_in = oaflc_inputs(
                 pose, obstacles.centre_xy[rows, nearest], obstacles.velocity_xy[rows, nearest]
             )
+            o_in[:, 1] += self.pass_bias_rad  # keep right of what is dead ahead
             wheels = np.where(engaged[:, None], evaluate(self.oaflc, o_in), wheels)
         wheels = np.where(arrived[:, None], 0.0, wheels)
         mode = np.where(arrived, MODE_ARRIVED, np.where(engaged, MODE_OAFLC, MODE_TFLC))
