@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-HELP = "tune a controller with the config's sampler; rerun to resume"
+HELP = "Tune a controller with the config's sampler; rerun to resume."
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -3,7 +3,6 @@ from __future__ import annotations
 import os
 import sys
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -11,22 +10,9 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))  # the sphere module, here and in subprocesses
 
-from tuning.config import TuneConfig, config_from_data, register_generator_params  # noqa: E402
+from sphere import DummyGeneratorParams  # noqa: E402,F401  (registers the 'dummy' generator)
 
-
-@dataclass(frozen=True)
-class DummyGeneratorParams:
-    """A scenario generator's settings, as the simulator's registry would provide them."""
-
-    n_obstacles: int = 3  # obstacles per scenario
-    obstacle_speed_mps: float = 0.2  # [m/s]
-
-    def __post_init__(self) -> None:
-        if self.n_obstacles < 0:
-            raise ValueError(f"n_obstacles must be >= 0, got {self.n_obstacles}")
-
-
-register_generator_params("dummy", DummyGeneratorParams)
+from tuning.config import TuneConfig, config_from_data  # noqa: E402
 
 
 def base_data(tmp_path: Path, **sections: Any) -> dict[str, Any]:

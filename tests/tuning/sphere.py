@@ -11,11 +11,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tuning.config import TuneConfig
+from tuning.config import TuneConfig, register_generator_params
 from tuning.objective import BatchObjective
 
 CENTRE = np.array([0.3, 0.7, 0.45, 0.2, 0.6, 0.55])  # optimum of path_ratio
 AWAY = np.array([0.8, 0.2, 0.5, 0.7, 0.3, 0.4])  # optimum of clearance
+
+
+@dataclass(frozen=True)
+class DummyGeneratorParams:
+    """A scenario generator's settings, as the simulator's registry would provide them."""
+
+    n_obstacles: int = 3  # obstacles per scenario
+    obstacle_speed_mps: float = 0.2  # [m/s]
+
+    def __post_init__(self) -> None:
+        if self.n_obstacles < 0:
+            raise ValueError(f"n_obstacles must be >= 0, got {self.n_obstacles}")
+
+
+register_generator_params("dummy", DummyGeneratorParams)
 
 
 @dataclass(frozen=True)
@@ -52,3 +67,37 @@ def sphere_objective(config: TuneConfig, dim: int = 4, **kwargs: object) -> Batc
     names = tuple(f"c{i}" for i in range(dim))
     return BatchObjective(episodes=SphereEpisodes(dim=dim, **kwargs), names=names,
                           x0=np.full(dim, 0.5), config=config)
+
+
+def main(argv: list[str]) -> int:
+    """``python sphere.py CONFIG [DELAY_S] [--storage URL --study NAME --seed N]``: one worker."""
+    import argparse
+
+    from tuning.config import load_config
+    from tuning.run import run_tuning
+
+    parser = argparse.ArgumentParser()
+    parser.add_argument("config")
+    parser.add_argument("--delay", type=float, default=0.0)
+    parser.add_argument("--storage")
+    parser.add_argument("--study")
+    parser.add_argument("--seed", type=int)
+    parser.add_argument("--out")
+    args = parser.parse_args(argv)
+    overrides: dict[str, object] = {}
+    if args.storage:
+        overrides.update({"storage.url": args.storage, "storage.study": args.study})
+    if args.seed is not None:
+        overrides["search.seed"] = args.seed
+    if args.out:
+        overrides["results_dir"] = args.out
+    config = load_config(args.config, overrides)
+    run_tuning(config, sphere_objective(config, delay_s=args.delay), progress=False,
+               handle_sigint=True)
+    return 0
+
+
+if __name__ == "__main__":
+    import sys
+
+    raise SystemExit(main(sys.argv[1:]))

@@ -1,0 +1,100 @@
+"""A run killed at any moment (SIGKILL) or stopped with Ctrl-C (SIGINT) loses no finished trial."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import optuna
+import yaml
+from conftest import base_data
+from optuna.trial import TrialState
+
+from tuning.storage import open_storage
+
+SPHERE = Path(__file__).with_name("sphere.py")
+
+
+def _config(tmp_path: Path, generations: int) -> tuple[Path, Path]:
+    data = base_data(tmp_path, search={"generations": generations, "population": 5})
+    path = tmp_path / "c.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path, tmp_path / "results" / "sphere"
+
+
+def _trials(run_dir: Path) -> list[optuna.trial.FrozenTrial]:
+    if not (run_dir / "journal.log").exists():
+        return []
+    try:
+        study = optuna.load_study(study_name="sphere", storage=open_storage(None, run_dir))
+    except KeyError:  # the study is not created yet
+        return []
+    return study.get_trials(deepcopy=False)
+
+
+def _start(config: Path, env: dict[str, str], delay: float) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, str(SPHERE), str(config), "--delay", str(delay)],
+                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+
+def _wait_for(run_dir: Path, n_complete: int, proc: subprocess.Popen, timeout: float = 60) -> None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        done = sum(t.state == TrialState.COMPLETE for t in _trials(run_dir))
+        if done >= n_complete:
+            return
+        assert proc.poll() is None, proc.stderr.read().decode() if proc.stderr else ""
+        time.sleep(0.05)
+    raise AssertionError(f"fewer than {n_complete} complete trials after {timeout} s")
+
+
+def test_kill_9_at_random_moments_then_resume(tmp_path: Path, subprocess_env) -> None:
+    config, run_dir = _config(tmp_path, generations=8)
+    budget = 1 + 8 * 5
+    rng = np.random.default_rng(0)
+    finished: dict[int, float] = {}
+    counts, left_running = [], 0
+    for kill in range(3):
+        proc = _start(config, subprocess_env, delay=0.02)
+        _wait_for(run_dir, len(finished) + 2, proc)
+        time.sleep(float(rng.uniform(0.0, 0.15)))  # land anywhere: ask, evaluate, tell
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+        assert proc.returncode == -signal.SIGKILL, f"run {kill} ended before the kill"
+        trials = _trials(run_dir)
+        now = {t.number: t.value for t in trials if t.state == TrialState.COMPLETE}
+        assert all(now.get(n) == v for n, v in finished.items()), "a finished trial changed"
+        finished = now
+        counts.append(len(now))
+        left_running += sum(t.state == TrialState.RUNNING for t in trials)
+    assert counts == sorted(counts)
+    assert left_running > 0, "no kill landed inside a generation; the test proved nothing"
+    proc = _start(config, subprocess_env, delay=0.0)
+    assert proc.wait(timeout=120) == 0, proc.stderr.read().decode()
+    trials = _trials(run_dir)
+    numbers = [t.number for t in trials]
+    assert numbers == list(range(len(trials))), "lost or duplicated trial numbers"
+    assert {t.state for t in trials} <= {TrialState.COMPLETE, TrialState.FAIL}
+    complete = {t.number: t.value for t in trials if t.state == TrialState.COMPLETE}
+    assert len(complete) == budget
+    assert all(complete[n] == v for n, v in finished.items())
+    assert json.loads((run_dir / "metrics.json").read_text())["n_complete"] == budget
+
+
+def test_ctrl_c_finishes_the_generation_and_exports(tmp_path: Path, subprocess_env) -> None:
+    config, run_dir = _config(tmp_path, generations=50)
+    proc = _start(config, subprocess_env, delay=0.1)
+    _wait_for(run_dir, 6, proc)
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=60) == 0, proc.stderr.read().decode()
+    trials = _trials(run_dir)
+    assert all(t.state == TrialState.COMPLETE for t in trials)
+    assert (len(trials) - 1) % 5 == 0 and len(trials) < 1 + 50 * 5
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    assert metrics["interrupted"] and metrics["n_complete"] == len(trials)
+    assert (run_dir / "controller.json").is_file()

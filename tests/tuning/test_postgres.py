@@ -1,0 +1,131 @@
+"""Two workers on one PostgreSQL study: every trial accounted for, none lost or duplicated.
+
+The server is real, started on a free loopback port in a temporary directory from the first
+PostgreSQL found: on PATH, under /usr/lib/postgresql/*/bin, or bundled by the ``pgserver``
+package. As root it runs as an unprivileged user (initdb refuses root).
+"""
+
+from __future__ import annotations
+
+import glob
+import importlib.util
+import os
+import pwd
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import optuna
+import pytest
+import yaml
+from conftest import base_data
+from optuna.trial import TrialState
+
+SPHERE = Path(__file__).with_name("sphere.py")
+
+
+def _postgres_bin() -> Path | None:
+    found = shutil.which("initdb")
+    candidates = [Path(found).resolve().parent] if found else []
+    candidates += [Path(p) for p in sorted(glob.glob("/usr/lib/postgresql/*/bin"), reverse=True)]
+    for directory in candidates:
+        if (directory / "initdb").is_file() and (directory / "pg_ctl").is_file():
+            return directory
+    spec = importlib.util.find_spec("pgserver")  # found without importing it
+    if spec is not None and spec.origin is not None:
+        directory = Path(spec.origin).parent / "pginstall" / "bin"
+        if (directory / "initdb").is_file():
+            return directory
+    return None
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _as_user(user: str | None, argv: list[str]) -> list[str]:
+    return argv if user is None else ["runuser", "-u", user, "--", *argv]
+
+
+@pytest.fixture(scope="module")
+def postgres_url() -> Iterator[str]:
+    bin_dir = _postgres_bin()
+    if bin_dir is None:
+        pytest.skip("no PostgreSQL server binaries: not on PATH, not in /usr/lib/postgresql, "
+                    "and pgserver is not installed")
+    user = None
+    if os.geteuid() == 0:
+        names = [p.pw_name for p in pwd.getpwall()]
+        user = "postgres" if "postgres" in names else "nobody"
+        if shutil.which("runuser") is None:
+            pytest.skip("running as root and runuser is missing to drop privileges for initdb")
+    root = Path(tempfile.mkdtemp(prefix="fuzzynav-pg-"))
+    data = root / "data"
+    data.mkdir()
+    if user is not None:
+        info = pwd.getpwnam(user)
+        for path in (root, data):
+            os.chown(path, info.pw_uid, info.pw_gid)
+        root.chmod(0o755)
+    port = _free_port()
+    run = lambda argv: subprocess.run(_as_user(user, argv), check=True,  # noqa: E731
+                                      capture_output=True, text=True, cwd=root)
+    run([str(bin_dir / "initdb"), "-D", str(data), "-U", "postgres", "-A", "trust",
+         "--no-sync", "-E", "UTF8"])
+    options = f"-p {port} -k {root} -c listen_addresses=127.0.0.1 -c fsync=off"
+    run([str(bin_dir / "pg_ctl"), "-D", str(data), "-o", options, "-l", str(root / "log"),
+         "-w", "-t", "60", "start"])
+    try:
+        import psycopg2
+
+        conn = psycopg2.connect(host="127.0.0.1", port=port, user="postgres", dbname="postgres")
+        conn.autocommit = True
+        conn.cursor().execute("CREATE DATABASE fuzzynav")
+        conn.close()
+        yield f"postgresql+psycopg2://postgres@127.0.0.1:{port}/fuzzynav"
+    finally:
+        subprocess.run(_as_user(user, [str(bin_dir / "pg_ctl"), "-D", str(data), "-m",
+                                       "immediate", "-w", "stop"]), capture_output=True)
+        shutil.rmtree(root, ignore_errors=True)
+
+
+def test_two_workers_share_one_study(tmp_path: Path, postgres_url: str, subprocess_env) -> None:
+    config = tmp_path / "c.yaml"
+    config.write_text(yaml.safe_dump(base_data(tmp_path, search={"generations": 6,
+                                                                 "population": 5})))
+    budget = 1 + 6 * 5
+    workers = [
+        subprocess.Popen([sys.executable, str(SPHERE), str(config), "--delay", "0.05",
+                          "--storage", postgres_url, "--study", "shared", "--seed", str(seed),
+                          "--out", str(tmp_path / f"worker{seed}")],
+                         env=subprocess_env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        for seed in (1, 2)
+    ]
+    start = time.monotonic()
+    for proc in workers:
+        assert proc.wait(timeout=180) == 0, proc.stderr.read().decode()
+    study = optuna.load_study(study_name="shared", storage=postgres_url)
+    trials = study.get_trials(deepcopy=False)
+    numbers = sorted(t.number for t in trials)
+    assert numbers == list(range(len(trials))), "lost or duplicated trial numbers"
+    assert all(t.state == TrialState.COMPLETE for t in trials)
+    # the budget is shared: met, overshot by at most one partial population per extra worker
+    assert budget <= len(trials) < budget + 5
+    owners = {t.user_attrs["worker"] for t in trials}
+    assert len(owners) == 2, f"both workers should have evaluated trials: {owners}"
+    seeds_by_owner: dict[str, set[int]] = {}
+    for t in trials:
+        seeds_by_owner.setdefault(t.user_attrs["worker"], set()).add(
+            t.user_attrs["generation_seed"])
+    a, b = seeds_by_owner.values()
+    assert not a & b, "workers with different seeds drew the same training scenarios"
+    for seed in (1, 2):
+        assert (tmp_path / f"worker{seed}" / "sphere" / "metrics.json").is_file()
+    assert time.monotonic() - start < 180
