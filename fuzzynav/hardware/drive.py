@@ -250,8 +250,11 @@ def _stop_reason(err: BaseException) -> str:
     return "exception"
 
 
-def _controller_pose(controller: Any) -> tuple[float, float, float] | None:
-    pose = getattr(controller, "pose", None)
+def _controller_pose(controller: Any, cmd: Any = None) -> tuple[float, float, float] | None:
+    """The pose the controller used: the runtime's ``Command.pose``, else ``controller.pose``."""
+    pose = getattr(cmd, "pose", None)
+    if pose is None:
+        pose = getattr(controller, "pose", None)
     if pose is None:
         return None
     try:
@@ -303,7 +306,7 @@ def drive(controller: Any, lidar: ScanStream, motors: MotorLink,
     if not route:
         raise ValueError("drive needs at least the goal")
     reader = _ScanReader(lidar)
-    steps, t_first, t_last = 0, None, None
+    steps, t_first, t_last, cmd = 0, None, None, None
     reason, error_text = "exception", None
     log_meta: dict[str, Any] = {"format": LOG_FORMAT, "event": "start",
                                 "wall_time": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
@@ -347,7 +350,7 @@ def drive(controller: Any, lidar: ScanStream, motors: MotorLink,
                 log.write({"event": "step", "step": steps, "t": scan.t,
                            "latency_ms": 1000.0 * (time.monotonic() - last_scan_real),
                            "skipped_scans": skipped, "scan": scan_summary(scan),
-                           "ticks": list(ticks), "pose": _controller_pose(controller),
+                           "ticks": list(ticks), "pose": _controller_pose(controller, cmd),
                            "mode": str(cmd.mode), "arrived": arrived,
                            "v_left": v_left, "v_right": v_right,
                            "v": _finite_or_none(float(cmd.v)),
@@ -369,6 +372,6 @@ def drive(controller: Any, lidar: ScanStream, motors: MotorLink,
         if log is not None:
             log.write({"event": "stop", "reason": reason, "error": error_text,
                        "stop_error": stop_error, "steps": steps, "t": t_last,
-                       "pose": _controller_pose(controller)})
+                       "pose": _controller_pose(controller, cmd)})
     duration = 0.0 if t_first is None or t_last is None else t_last - t_first
-    return DriveResult(reason, steps, duration, _controller_pose(controller))
+    return DriveResult(reason, steps, duration, _controller_pose(controller, cmd))

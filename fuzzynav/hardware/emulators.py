@@ -110,8 +110,10 @@ class SimulatedRobot:
     """
 
     def __init__(self, params: RobotParams, pose: tuple[float, float, float] = (0.0, 0.0, 0.0),
-                 clock: Callable[[], float] | None = None, step_s: float = 0.01) -> None:
+                 clock: Callable[[], float] | None = None, step_s: float = 0.01,
+                 record: bool = True) -> None:
         self.params = params
+        self.record = record  # keep every substep's (t, x, y, theta) for trajectory()
         self.step_s = step_s  # integration substep [s]
         self._substep_params = replace(params, control_period_s=step_s)
         self._clock = clock or EmulatorClock()
@@ -121,6 +123,7 @@ class SimulatedRobot:
         self._speeds = np.zeros((1, 2))  # (1, 2) actual wheel speeds, left, right [m/s]
         self._command = np.zeros((1, 2))  # (1, 2) commanded wheel speeds [m/s]
         self._encoders = EncoderState.zeros(1)
+        self._history: list[tuple[float, float, float, float]] = [(self._t, *self._pose[0])]
 
     def _advance(self, t: float) -> None:
         while self._t + self.step_s <= t:
@@ -129,6 +132,8 @@ class SimulatedRobot:
             self._pose = euler_step(self._pose, travel, self.params.track_width_m)
             self._encoders, _ = encoder_step(self.params, self._encoders, travel)
             self._t += self.step_s
+            if self.record:
+                self._history.append((self._t, *self._pose[0]))
 
     def set_wheel_speeds(self, v_left_mps: float, v_right_mps: float) -> None:
         """Command both wheels [m/s]; the wheels follow within the acceleration limit."""
@@ -151,6 +156,12 @@ class SimulatedRobot:
         """Cumulative encoder ticks (left, right) now."""
         ticks = self.state()[3]
         return int(ticks[0]), int(ticks[1])
+
+    def trajectory(self) -> np.ndarray:
+        """(T, 4) t [s], x [m], y [m], theta [rad] of every substep so far (if ``record``)."""
+        with self._lock:
+            self._advance(self._clock())
+            return np.array(self._history, dtype=float).reshape(-1, 4)
 
     @property
     def command(self) -> tuple[float, float]:

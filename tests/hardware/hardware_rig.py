@@ -100,11 +100,11 @@ class Rig:
 
 def make_rig(world: World | None = None, *, scale: float = TIME_SCALE,
              lidar_params: LidarParams = TEST_LIDAR, robot_params: RobotParams | None = None,
-             **board_kwargs) -> Rig:
+             rng: np.random.Generator | None = None, **board_kwargs) -> Rig:
     world = world if world is not None else room_world()
     clock = EmulatorClock(scale)
     robot = SimulatedRobot(robot_params or RobotParams(), tuple(world.start_pose[0]), clock)
-    source = world_scan_source(world, robot, lidar_params)
+    source = world_scan_source(world, robot, lidar_params, rng)
     lidar = RPLidarA2Emulator(source, clock, scan_rate_hz=lidar_params.scan_rate_hz)
     board = MotorBoardEmulator(robot, clock, **board_kwargs)
     lidar.start()
