@@ -1,1 +1,5 @@
-"""Figures, kept out of the core's import path: each module imports matplotlib itself."""
+"""Pictures (matplotlib). Nothing in the simulator or the runtime imports this package."""
+
+from fuzzynav.plots.trajectory import ZoneStyle, animate_episode, plot_episode
+
+__all__ = ["ZoneStyle", "animate_episode", "plot_episode"]

@@ -1,0 +1,163 @@
+"""A scenario like the paper's Fig. 7: the robot's path coloured by the active controller, the
+obstacles' paths, and the safe and avoiding zones drawn where the controller switched.
+
+Zones are drawn from the geometry of Eqs. (10)-(14) at the estimated pose and speed of the switch
+moment: the hull of the disc (P, R1 = R_o + R_p + gamma) and a disc of radius R2 = V_omax dt
+(safe) or R2' = V_o dt (avoiding, V_o of the nearest true obstacle) at X = V_p dt ahead.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
+from matplotlib.collections import LineCollection  # noqa: E402
+
+from fuzzynav.controllers.navigator import MODE_NAMES, MODE_OAFLC, MODE_TFLC  # noqa: E402
+from fuzzynav.sim.rollout import Trajectory  # noqa: E402
+from fuzzynav.sim.world import World  # noqa: E402
+
+__all__ = ["ZoneStyle", "animate_episode", "plot_episode"]
+
+_MODE_COLOURS = {0: "tab:blue", 1: "tab:red", 2: "tab:green", 3: "tab:gray"}
+
+
+@dataclass(frozen=True)
+class ZoneStyle:
+    """Zone geometry for the drawings (paper defaults)."""
+
+    obstacle_radius_m: float = 0.8  # R_o [m]
+    robot_radius_m: float = 0.2  # R_p [m]
+    gamma_m: float = 0.2  # safety factor [m]
+    horizon_s: float = 2.0  # dt [s]
+    obstacle_speed_max_mps: float = 0.3  # V_omax [m/s]
+
+
+def _hull_outline(c1, heading, r1, x, r2, n=90) -> np.ndarray:
+    """(M, 2) closed outline of the convex hull of two discs."""
+    c1 = np.asarray(c1, float)
+    c2 = c1 + x * np.array([np.cos(heading), np.sin(heading)])
+    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    ring = np.stack([np.cos(t), np.sin(t)], 1)
+    pts = np.vstack([c1 + r1 * ring, c2 + max(r2, 0.0) * ring])
+    pts = pts[np.lexsort((pts[:, 1], pts[:, 0]))]
+
+    def half(points):
+        out: list[np.ndarray] = []
+        for p in points:
+            while len(out) >= 2 and np.cross(out[-1] - out[-2], p - out[-2]) <= 0:
+                out.pop()
+            out.append(p)
+        return out
+
+    lower, upper = half(pts), half(pts[::-1])
+    hull = np.array(lower[:-1] + upper[:-1])
+    return np.vstack([hull, hull[:1]])
+
+
+def plot_episode(world: World, trajectory: Trajectory, episode: int = 0,
+                 path: str | Path | None = None, zones: ZoneStyle | None = ZoneStyle(),
+                 title: str | None = None, show_estimate: bool = True):
+    """Draw one episode; save it as a PNG at ``path`` if given. Returns the Figure."""
+    b = episode
+    fig, ax = plt.subplots(figsize=(7, 6))
+    for s in np.flatnonzero(world.wall_valid[b]):
+        (x0, y0), (x1, y1) = world.walls[b, s]
+        ax.plot([x0, x1], [y0, y1], color="k", lw=1.5)
+    running = trajectory.running[b]
+    last = int(np.flatnonzero(running)[-1]) + 1 if running.any() else 0
+    last = min(last + 1, trajectory.pose.shape[1])
+    pose = trajectory.pose[b, :last]
+    modes = trajectory.mode[b, : max(last - 1, 0)]
+    segs = np.stack([pose[:-1, :2], pose[1:, :2]], axis=1)
+    colours = [_MODE_COLOURS.get(int(m), "k") for m in modes]
+    ax.add_collection(LineCollection(segs, colors=colours, linewidths=2.5))
+    for m in np.unique(modes):
+        ax.plot([], [], color=_MODE_COLOURS.get(int(m), "k"), lw=2.5, label=MODE_NAMES[int(m)])
+    if show_estimate:
+        est = trajectory.est_pose[b, :last]
+        ax.plot(est[:, 0], est[:, 1], ":", color="tab:purple", lw=1, label="dead-reckoning")
+    o = world.obstacles
+    for k in np.flatnonzero(o.valid[b]):
+        active = trajectory.obstacle_active[b, :last, k]
+        if not active.any():
+            continue
+        xy = trajectory.obstacle_xy[b, :last, k][active]
+        ax.plot(xy[:, 0], xy[:, 1], "--", color="tab:orange", lw=1)
+        first = np.argmax(active)
+        ax.add_patch(plt.Circle(xy[-1], o.radius_m[b, k], color="tab:orange", alpha=0.5))
+        ax.annotate(f"{trajectory.t_s[first]:.0f}s", xy[0], fontsize=7, color="tab:orange")
+    if zones is not None and modes.size:
+        switched = np.flatnonzero((modes[1:] != modes[:-1]) & np.isin(modes[1:], [MODE_TFLC,
+                                                                                   MODE_OAFLC]))
+        for i in switched + 1:
+            _draw_zones(ax, trajectory, b, i, zones)
+    wps = world.waypoints[b, : world.n_waypoints[b]]
+    ax.plot(*world.start_pose[b, :2], "ks", label="start")
+    ax.plot(wps[:-1, 0], wps[:-1, 1], "k^", label="intermediate target")
+    ax.plot(*wps[-1], "k*", ms=12, label="goal")
+    ax.set_aspect("equal")
+    ax.autoscale_view()
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.legend(loc="best", fontsize=7)
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=120)
+    return fig
+
+
+def _draw_zones(ax, trajectory: Trajectory, b: int, i: int, z: ZoneStyle) -> None:
+    pose = trajectory.est_pose[b, i]
+    vp = max(float(trajectory.est_speed_mps[b, i]), 0.0)
+    r1 = z.obstacle_radius_m + z.robot_radius_m + z.gamma_m  # Eq. (10)
+    x = vp * z.horizon_s  # Eq. (11)
+    safe = _hull_outline(pose[:2], pose[2], r1, x, z.obstacle_speed_max_mps * z.horizon_s)
+    ax.plot(safe[:, 0], safe[:, 1], color="tab:green", lw=0.8, alpha=0.8)
+    act = trajectory.obstacle_active[b, i]
+    if act.any():
+        xy = trajectory.obstacle_xy[b, i]
+        d = np.where(act, np.hypot(*(xy - pose[:2]).T), np.inf)
+        k = int(np.argmin(d))
+        prev = trajectory.obstacle_xy[b, max(i - 1, 0), k]
+        dt = trajectory.t_s[1] - trajectory.t_s[0] if trajectory.t_s.size > 1 else 1.0
+        vo = min(float(np.hypot(*(xy[k] - prev))) / dt, z.obstacle_speed_max_mps)
+        avoid = _hull_outline(pose[:2], pose[2], r1, x, vo * z.horizon_s)  # Eq. (14)
+        ax.plot(avoid[:, 0], avoid[:, 1], color="tab:red", lw=0.8, ls="--", alpha=0.8)
+
+
+def animate_episode(world: World, trajectory: Trajectory, path: str | Path, episode: int = 0,
+                    stride: int = 2, fps: int = 10) -> None:
+    """An animated GIF of one episode (every ``stride``-th control period)."""
+    b = episode
+    fig = plot_episode(world, trajectory, b, None, zones=None, show_estimate=False)
+    ax = fig.axes[0]
+    robot = plt.Circle(trajectory.pose[b, 0, :2], 0.2, color="tab:blue", alpha=0.6)
+    ax.add_patch(robot)
+    k_valid = np.flatnonzero(world.obstacles.valid[b])
+    discs = [plt.Circle((0, 0), world.obstacles.radius_m[b, k], color="tab:orange", alpha=0.6)
+             for k in k_valid]
+    for disc in discs:
+        ax.add_patch(disc)
+    stamp = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top")
+    frames = range(0, trajectory.pose.shape[1], stride)
+
+    def draw(i):
+        robot.center = tuple(trajectory.pose[b, i, :2])
+        for disc, k in zip(discs, k_valid, strict=True):
+            disc.center = tuple(trajectory.obstacle_xy[b, i, k])
+            disc.set_visible(bool(trajectory.obstacle_active[b, i, k]))
+        stamp.set_text(f"t = {trajectory.t_s[i]:.1f} s")
+        return [robot, stamp, *discs]
+
+    FuncAnimation(fig, draw, frames=frames, blit=False).save(str(path),
+                                                             writer=PillowWriter(fps=fps))
+    plt.close(fig)
