@@ -56,6 +56,7 @@ from fuzzynav.sim.metrics import (
     finalize,
     route_length,
 )
+from fuzzynav.sim.noise import ScenarioNoise
 from fuzzynav.sim.obstacles import ObstacleState, obstacle_state
 from fuzzynav.sim.perception import PerceptionParams, TrackState, perceive
 from fuzzynav.sim.world import World
@@ -208,7 +209,7 @@ def init_state(config: RolloutConfig, world: World) -> SimState:
 
 
 def step(config: RolloutConfig, world: World, state: SimState, policy: Policy,
-         rng: np.random.Generator) -> tuple[SimState, Observation, Action]:
+         rng: np.random.Generator | ScenarioNoise) -> tuple[SimState, Observation, Action]:
     """One control period (module docstring, steps 1-7). Pure apart from calling ``policy``."""
     robot, dt = config.robot, config.robot.control_period_s
     t = state.k * dt
@@ -288,7 +289,7 @@ def _oracle_obstacles(true: ObstacleState, tracks: TrackState) -> ObstacleEstima
 
 
 def rollout(world: World, policy: Policy, config: RolloutConfig | None = None,
-            rng: np.random.Generator | int | None = 0) -> RolloutResult:
+            rng: np.random.Generator | ScenarioNoise | int | None = 0) -> RolloutResult:
     """Run every episode of ``world`` to its end (or the time limit).
 
     Args:
@@ -296,10 +297,12 @@ def rollout(world: World, policy: Policy, config: RolloutConfig | None = None,
         policy: called once per control period with the whole batch (ended episodes included,
             their commands are ignored).
         config: rollout constants; defaults to ``RolloutConfig()``.
-        rng: a Generator or a seed for lidar noise and wheel slip.
+        rng: a Generator or a seed for lidar noise and wheel slip, or a ScenarioNoise (one
+            stream per scenario, shared by the candidates that drive it).
     """
     config = config or RolloutConfig()
-    rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+    if not hasattr(rng, "standard_normal"):  # a Generator, or ScenarioNoise, passes through
+        rng = np.random.default_rng(rng)
     state = init_state(config, world)
     rec: dict[str, list] = {key: [] for key in ("pose", "est", "speed", "mode", "running",
                                                 "obs", "active", "perceived")}
