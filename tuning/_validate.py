@@ -14,26 +14,45 @@ import math
 import types
 import typing
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from typing import Any, Literal, Union
 
-__all__ = ["ConfigError", "VariantRegistry", "from_data", "spec", "to_data"]
+__all__ = ["ConfigError", "Named", "VariantRegistry", "from_data", "spec", "to_data"]
 
 
 class ConfigError(ValueError):
     """A config value is missing, unknown, of the wrong type, or out of range."""
 
 
+@dataclass(frozen=True)
+class Named:
+    """A variant whose name matters beyond its class (several names share one ``Params``)."""
+
+    type: str  # the registered name, the YAML ``type:``
+    params: Any  # an instance of the class registered under that name
+
+
 class VariantRegistry:
     """Names -> dataclasses for a field that a ``type:`` key selects (samplers, generators).
 
-    ``resolve`` is called for names not registered yet; it lets a registry defer to another
-    package's registry (the simulator's scenario generators) without importing it eagerly.
+    ``resolve`` is called for names not registered yet, and ``known`` lists names that
+    ``resolve`` can find; they let a registry defer to another package's registry (the
+    simulator's scenario generators) without importing it eagerly. With ``named`` the loaded
+    value is a :class:`Named` (name and params) rather than the bare params.
     """
 
-    def __init__(self, kind: str, resolve: Callable[[str], type | None] | None = None) -> None:
+    def __init__(
+        self,
+        kind: str,
+        resolve: Callable[[str], type | None] | None = None,
+        known: Callable[[], list[str]] | None = None,
+        named: bool = False,
+    ) -> None:
         self.kind = kind
+        self.named = named
         self._classes: dict[str, type] = {}
         self._resolve = resolve
+        self._known = known
 
     def register(self, name: str, cls: type) -> None:
         if not dataclasses.is_dataclass(cls):
@@ -54,7 +73,8 @@ class VariantRegistry:
         raise KeyError(f"{type(obj).__name__} is not a registered {self.kind}")
 
     def names(self) -> list[str]:
-        return sorted(self._classes)
+        external = self._known() if self._known is not None else []
+        return sorted(set(self._classes) | set(external))
 
 
 def spec(
@@ -101,7 +121,7 @@ def from_data(cls: type, data: Any, path: str) -> Any:
     except ConfigError:
         raise
     except (ValueError, TypeError) as err:
-        raise ConfigError(_prefix_message(path, str(err))) from err
+        raise ConfigError(_prefix_message(path, str(err), tuple(fields))) from err
 
 
 def to_data(obj: Any) -> Any:
@@ -113,10 +133,12 @@ def to_data(obj: Any) -> Any:
                 continue
             value = getattr(obj, f.name)
             registry = f.metadata.get("variants")
-            data = to_data(value)
-            if registry is not None and value is not None:
-                data = {"type": registry.name_of(value), **data}
-            out[f.name] = data
+            if registry is not None and isinstance(value, tuple):
+                out[f.name] = [_variant_data(registry, v) for v in value]
+            elif registry is not None and value is not None:
+                out[f.name] = _variant_data(registry, value)
+            else:
+                out[f.name] = to_data(value)
         return out
     if isinstance(obj, tuple | list):
         return [to_data(v) for v in obj]
@@ -125,8 +147,18 @@ def to_data(obj: Any) -> Any:
     return obj
 
 
+def _variant_data(registry: VariantRegistry, value: Any) -> dict[str, Any]:
+    if isinstance(value, Named):
+        return {"type": value.type, **to_data(value.params)}
+    return {"type": registry.name_of(value), **to_data(value)}
+
+
 def _convert(value: Any, hint: Any, metadata: Mapping[str, Any], path: str) -> Any:
     registry = metadata.get("variants")
+    if registry is not None and typing.get_origin(hint) is tuple:
+        if not isinstance(value, list | tuple) or not value:
+            raise ConfigError(f"{path} must be a non-empty list, got {_show(value)}")
+        return tuple(_convert_variant(v, registry, f"{path}[{i}]") for i, v in enumerate(value))
     if registry is not None:
         return _convert_variant(value, registry, path)
     value = _convert_type(value, hint, path)
@@ -148,7 +180,8 @@ def _convert_variant(value: Any, registry: VariantRegistry, path: str) -> Any:
         raise ConfigError(
             f"{path}.type must be one of {', '.join(registry.names())}, got {_show(name)}"
         )
-    return from_data(cls, {k: v for k, v in value.items() if k != "type"}, path)
+    params = from_data(cls, {k: v for k, v in value.items() if k != "type"}, path)
+    return Named(type=name, params=params) if registry.named else params
 
 
 def _convert_type(value: Any, hint: Any, path: str) -> Any:
@@ -185,7 +218,7 @@ def _convert_type(value: Any, hint: Any, path: str) -> Any:
         if len(args) != len(value):
             raise ConfigError(f"{path} must be a list of {len(args)} items, got {len(value)}")
         return tuple(_convert_type(v, a, f"{path}[{i}]") for i, (v, a) in enumerate(
-            zip(args, value, strict=True)))
+            zip(value, args, strict=True)))
     if dataclasses.is_dataclass(hint):
         return from_data(hint, value, path)
     if hint is bool:
@@ -223,11 +256,16 @@ def _check_bounds(value: Any, metadata: Mapping[str, Any], path: str) -> None:
             raise ConfigError(f"{path} must be {symbol} {bound}, got {value}")
 
 
-def _prefix_message(path: str, message: str) -> str:
-    """Put the dotted path in front of a dataclass's own error message, once."""
-    section = path.rsplit(".", 1)[-1]
-    if message.startswith(section + "."):
-        return path + message[len(section):]
+def _prefix_message(path: str, message: str, field_names: tuple[str, ...]) -> str:
+    """Put the dotted path in front of a dataclass's own error message, once.
+
+    A message that starts with its own dotted name for one of the fields (``robot.radius_m
+    must be ...``, ``scenarios.warehouse.n_aisles must be ...``) gets that name replaced by
+    the field's path in this config.
+    """
+    head, _, rest = message.partition(" ")
+    if "." in head and head.rsplit(".", 1)[-1] in field_names and rest:
+        return f"{_join(path, head.rsplit('.', 1)[-1])} {rest}"
     return f"{path}: {message}" if path else message
 
 

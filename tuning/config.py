@@ -3,7 +3,7 @@
 Every field carries a comment saying what it is and its unit. Loading rejects unknown keys and
 bad values with a message naming the dotted field (``search.population must be >= 4, got 2``).
 Fields whose value is a mapping with a ``type:`` key (``search.sampler``,
-``scenarios.generator``) pick a registered variant; the rest of that mapping fills the
+each of ``scenarios.generators``) pick a registered variant; the rest of that mapping fills the
 variant's own dataclass. :func:`dump_config` writes the resolved config that each run saves
 beside its results, and :func:`load_config` reads it back to an equal object.
 """
@@ -15,17 +15,19 @@ import importlib
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 import yaml
 
 from fuzzynav.robot import LidarParams, RobotParams
-from tuning._validate import ConfigError, VariantRegistry, from_data, spec, to_data
+from tuning._validate import ConfigError, Named, VariantRegistry, from_data, spec, to_data
 
 __all__ = [
     "CmaesSampler",
     "ConfigError",
     "ControllerConfig",
+    "Named",
     "CostConfig",
     "Nsga2Sampler",
     "ScenariosConfig",
@@ -47,29 +49,37 @@ __all__ = [
 
 # --- registries -------------------------------------------------------------------------------
 
-def _resolve_generator(name: str) -> type | None:
-    """Find a scenario generator's ``Params`` dataclass in the simulator's own registry."""
+def _simulator_scenarios() -> ModuleType | None:
     try:
-        scenarios = importlib.import_module("fuzzynav.sim.scenarios")
+        return importlib.import_module("fuzzynav.sim.scenarios")
     except ImportError:
         return None
-    getter = getattr(scenarios, "get_generator", None)
-    if getter is None:
+
+
+def _resolve_generator(name: str) -> type | None:
+    """A scenario generator's ``Params`` dataclass, from the simulator's own registry."""
+    scenarios = _simulator_scenarios()
+    if scenarios is None:
         return None
     try:
-        generator = getter(name)
-    except (KeyError, ValueError):
+        params = scenarios.get_scenario(name).params_type
+    except KeyError:
         return None
-    params = getattr(generator, "Params", None)
     return params if dataclasses.is_dataclass(params) else None
 
 
-_GENERATORS = VariantRegistry("scenario generator", resolve=_resolve_generator)
+def _known_generators() -> list[str]:
+    scenarios = _simulator_scenarios()
+    return sorted(getattr(scenarios, "SCENARIOS", {})) if scenarios is not None else []
+
+
+_GENERATORS = VariantRegistry("scenario generator", resolve=_resolve_generator,
+                              known=_known_generators, named=True)
 _SAMPLERS = VariantRegistry("sampler")
 
 
 def register_generator_params(name: str, params_cls: type) -> None:
-    """Make ``scenarios.generator.type: name`` build ``params_cls`` from the rest of the mapping."""
+    """Make a ``scenarios.generators`` entry ``type: name`` build ``params_cls``."""
     _GENERATORS.register(name, params_cls)
 
 
@@ -152,7 +162,9 @@ class SplitConfig:
 class ScenariosConfig:
     """Where the robot drives: a registered generator and the train/validation/test splits."""
 
-    generator: Any = spec(variants=_GENERATORS)  # `type:` names a generator; the rest its Params
+    # Each entry's `type:` names a registered generator, the rest fills its Params; scenario j
+    # of a split comes from generator j mod len(generators).
+    generators: tuple[Named, ...] = spec(variants=_GENERATORS)
     train: SplitConfig = SplitConfig(count=16, seed=0, resample=True)  # seen by the search
     validation: SplitConfig = SplitConfig(count=32, seed=1_000_000)  # selects what is exported
     test: SplitConfig = SplitConfig(count=64, seed=2_000_000)  # reported, never seen in tuning

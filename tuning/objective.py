@@ -40,6 +40,7 @@ class Evaluation:
     values: np.ndarray  # (P,) cost, or (P, n_obj) objectives; minimised; NaN already -> +inf
     metrics: dict[str, np.ndarray] = field(default_factory=dict)  # per episode, each (P, S)
     seeds: np.ndarray = field(default_factory=lambda: np.zeros(0, np.uint64))  # (S,) scenarios
+    kinds: np.ndarray = field(default_factory=lambda: np.zeros(0, int))  # (S,) generator index
 
     def summary(self) -> dict[str, np.ndarray]:
         """Scenario means of every metric, name -> (P,)."""
@@ -70,7 +71,7 @@ class Objective(Protocol):
 class BatchObjective:
     """An :class:`Objective` over any episode function, split over ``n_jobs`` processes."""
 
-    episodes: EpisodeFn  # (X (p, D), seeds (s,)) -> per-episode metrics (p, s); picklable
+    episodes: EpisodeFn  # (X (p, D), seeds (s,), kinds (s,)) -> metrics (p, s); picklable
     names: tuple[str, ...]  # D coordinate names
     x0: np.ndarray  # (D,) warm start in [0, 1]
     config: TuneConfig  # cost weights, objectives, split sizes and seeds, n_jobs
@@ -89,10 +90,12 @@ class BatchObjective:
 
     def evaluate(self, X: np.ndarray, seed: int, split: Split = "train") -> Evaluation:
         X = np.atleast_2d(np.asarray(X, dtype=float))
-        seeds = scenario_seeds(seed, _split_count(self.config.scenarios, split))
-        metrics = run_batch(self.episodes, X, seeds, self.config.n_jobs)
+        count = _split_count(self.config.scenarios, split)
+        seeds = scenario_seeds(seed, count)
+        kinds = np.arange(count) % len(self.config.scenarios.generators)
+        metrics = run_batch(self.episodes, X, seeds, self.config.n_jobs, kinds)
         values = objective_values(metrics, self.config.cost, self.objective_names)
-        return Evaluation(values=values, metrics=metrics, seeds=seeds)
+        return Evaluation(values=values, metrics=metrics, seeds=seeds, kinds=kinds)
 
     def export(self, x: np.ndarray, path: Path) -> None:
         if self.exporter is not None:
@@ -113,11 +116,12 @@ def build_objective(config: TuneConfig) -> BatchObjective:
 
     To wire (the only place that needs to know the simulator, codec and baselines):
 
-    - ``episodes``: a picklable callable ``(X (p, D), seeds (s,) uint64) -> {metric: (p, s)}``
-      that decodes each row with the codec, builds scenario ``j`` from ``config.scenarios
-      .generator`` with ``numpy.random.default_rng(seeds[j])`` (its noise too), rolls the
-      p x s episodes out with ``config.robot`` and ``config.lidar``, and returns the metrics
-      listed in :mod:`tuning.cost`;
+    - ``episodes``: a picklable callable ``(X (p, D), seeds (s,) uint64, kinds (s,) int) ->
+      {metric: (p, s)}`` that decodes each row with the codec, builds scenario ``j`` with
+      generator ``config.scenarios.generators[kinds[j]]`` (``.type`` its registered name,
+      ``.params`` its Params) from ``numpy.random.default_rng(seeds[j])`` (its noise too),
+      rolls the p x s episodes out with ``config.robot`` and ``config.lidar``, and returns the
+      metrics listed in :mod:`tuning.cost`;
     - ``names``: the codec's D coordinate names;
     - ``x0``: the codec's encoding of ``config.controller.start`` (the paper baseline or the
       controller JSON at that path);

@@ -1,8 +1,9 @@
 """One generation's batch (P candidates x S scenarios) split over ``n_jobs`` processes.
 
 The episode function's contract is what makes the split invisible: episode ``(i, j)`` depends
-only on candidate ``X[i]`` and scenario seed ``seeds[j]`` (its scenario and its sensor noise are
-drawn from a generator seeded with ``seeds[j]``), never on which other episodes share its batch.
+only on candidate ``X[i]``, scenario seed ``seeds[j]`` and generator index ``kinds[j]`` (its
+scenario and its sensor noise are drawn from a generator seeded with ``seeds[j]``), never on
+which other episodes share its batch.
 Under that contract ``n_jobs`` 1 and 2 give identical metrics. The batch is cut along the
 scenario axis when there are at least as many scenarios as chunks (each process then draws
 only its own scenarios), else along the candidates.
@@ -21,8 +22,9 @@ import numpy as np
 
 __all__ = ["EpisodeFn", "benchmark_generation", "run_batch", "scenario_seeds", "split_grid"]
 
-# (X: (p, D) in [0, 1], seeds: (s,) uint64) -> {metric: (p, s)}; must be picklable.
-EpisodeFn = Callable[[np.ndarray, np.ndarray], Mapping[str, np.ndarray]]
+# (X: (p, D) in [0, 1], seeds: (s,) uint64, kinds: (s,) int) -> {metric: (p, s)}; kinds[j]
+# indexes config.scenarios.generators. Must be picklable (it is sent to worker processes).
+EpisodeFn = Callable[[np.ndarray, np.ndarray, np.ndarray], Mapping[str, np.ndarray]]
 
 
 def scenario_seeds(seed: int, count: int) -> np.ndarray:
@@ -43,19 +45,29 @@ def split_grid(n_candidates: int, n_scenarios: int, n_chunks: int) -> list[tuple
 
 
 def run_batch(
-    episodes: EpisodeFn, X: np.ndarray, seeds: np.ndarray, n_jobs: int = 1
+    episodes: EpisodeFn,
+    X: np.ndarray,
+    seeds: np.ndarray,
+    n_jobs: int = 1,
+    kinds: np.ndarray | None = None,
 ) -> dict[str, np.ndarray]:
-    """Run every (candidate, scenario) episode; returns per-episode metrics, each (P, S)."""
+    """Run every (candidate, scenario) episode; returns per-episode metrics, each (P, S).
+
+    ``kinds`` (S,) picks each scenario's generator; None: all from generator 0.
+    """
     X = np.asarray(X, dtype=float)
     seeds = np.asarray(seeds, dtype=np.uint64)
     n_candidates, n_scenarios = X.shape[0], seeds.shape[0]
+    kinds = np.zeros(n_scenarios, int) if kinds is None else np.asarray(kinds, dtype=int)
+    if kinds.shape != seeds.shape:
+        raise ValueError(f"kinds has shape {kinds.shape}, seeds {seeds.shape}")
     if n_jobs <= 1:
-        return _as_arrays(episodes(X, seeds), n_candidates, n_scenarios)
+        return _as_arrays(episodes(X, seeds, kinds), n_candidates, n_scenarios)
     from joblib import Parallel, delayed
 
     chunks = split_grid(n_candidates, n_scenarios, n_jobs)
     parts = Parallel(n_jobs=n_jobs, backend="loky")(
-        delayed(_run_chunk)(episodes, X[rows], seeds[cols]) for rows, cols in chunks
+        delayed(_run_chunk)(episodes, X[rows], seeds[cols], kinds[cols]) for rows, cols in chunks
     )
     out: dict[str, np.ndarray] = {}
     for (rows, cols), part in zip(chunks, parts, strict=True):
@@ -72,6 +84,7 @@ def benchmark_generation(
     seeds: np.ndarray,
     n_jobs: Sequence[int] = (1, 2),
     repeats: int = 3,
+    kinds: np.ndarray | None = None,
 ) -> dict[int, float]:
     """Wall time [s] of one generation's batch for each ``n_jobs`` (best of ``repeats``).
 
@@ -80,21 +93,21 @@ def benchmark_generation(
     """
     times: dict[int, float] = {}
     for jobs in n_jobs:
-        run_batch(episodes, X, seeds, jobs)  # warm-up: start workers, import the simulator
+        run_batch(episodes, X, seeds, jobs, kinds)  # warm-up: start workers, import the sim
         best = np.inf
         for _ in range(repeats):
             start = time.perf_counter()
-            run_batch(episodes, X, seeds, jobs)
+            run_batch(episodes, X, seeds, jobs, kinds)
             best = min(best, time.perf_counter() - start)
         times[jobs] = float(best)
     return times
 
 
 def _run_chunk(
-    episodes: EpisodeFn, X: np.ndarray, seeds: np.ndarray
+    episodes: EpisodeFn, X: np.ndarray, seeds: np.ndarray, kinds: np.ndarray
 ) -> dict[str, np.ndarray]:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # runs in a worker process
-    return _as_arrays(episodes(X, seeds), X.shape[0], seeds.shape[0])
+    return _as_arrays(episodes(X, seeds, kinds), X.shape[0], seeds.shape[0])
 
 
 def _as_arrays(

@@ -19,7 +19,7 @@ def base_data(tmp_path: Path, **sections: Any) -> dict[str, Any]:
     data: dict[str, Any] = {
         "name": "sphere",
         "results_dir": str(tmp_path / "results"),
-        "scenarios": {"generator": {"type": "dummy"},
+        "scenarios": {"generators": [{"type": "dummy"}],
                       "train": {"count": 4, "seed": 1, "resample": True},
                       "validation": {"count": 6, "seed": 2},
                       "test": {"count": 8, "seed": 3}},

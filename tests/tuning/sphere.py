@@ -41,7 +41,8 @@ class SphereEpisodes:
     delay_s: float = 0.0  # sleep per call, so that a test can interrupt an evaluation
     nan_above: float | None = None
 
-    def __call__(self, X: np.ndarray, seeds: np.ndarray) -> dict[str, np.ndarray]:
+    def __call__(self, X: np.ndarray, seeds: np.ndarray, kinds: np.ndarray
+                 ) -> dict[str, np.ndarray]:
         if self.delay_s:
             time.sleep(self.delay_s)
         P, S = X.shape[0], seeds.shape[0]
@@ -50,7 +51,7 @@ class SphereEpisodes:
         out["timeout"] = np.zeros((P, S), bool)
         for j, seed in enumerate(seeds):
             rng = np.random.default_rng(int(seed))
-            shift = rng.normal(0.0, 0.02, self.dim)  # the scenario
+            shift = rng.normal(0.0, 0.02, self.dim) + 0.01 * kinds[j]  # the scenario
             threshold = rng.uniform(0.2, 0.4)
             d2 = np.sum((X - CENTRE[: self.dim] - shift) ** 2, axis=1)
             out["path_ratio"][:, j] = 1.0 + d2

@@ -20,7 +20,9 @@ from tuning.config import (
 
 def test_defaults_fill_every_section(tmp_path: Path) -> None:
     config = config_from_data(base_data(tmp_path))
-    assert isinstance(config.scenarios.generator, DummyGeneratorParams)
+    (generator,) = config.scenarios.generators
+    assert generator.type == "dummy"
+    assert isinstance(generator.params, DummyGeneratorParams)
     assert isinstance(config.search.sampler, CmaesSampler)
     assert config.search.sampler.sigma0 == 0.2
     assert config.robot.radius_m == 0.2 and config.lidar.n_beams == 400
@@ -36,7 +38,8 @@ def test_resolved_config_round_trips(tmp_path: Path) -> None:
     dump_config(config, path)
     data = yaml.safe_load(path.read_text())
     assert data["search"]["sampler"]["type"] == "tpe"
-    assert data["scenarios"]["generator"]["type"] == "dummy"
+    assert data["scenarios"]["generators"] == [
+        {"type": "dummy", "n_obstacles": 3, "obstacle_speed_mps": 0.2}]
     assert load_config(path) == config
 
 
@@ -63,6 +66,8 @@ def test_overrides_are_validated_like_the_file(tmp_path: Path) -> None:
         ({"search": {"generations": 1.5}}, "search.generations must be an integer, got 1.5"),
         ({"search": {"sampler": {"type": "bayes"}}},
          "search.sampler.type must be one of cmaes, nsga2, sep-cmaes, tpe, got 'bayes'"),
+        ({"scenarios": {"generators": [{"type": "moon"}]}},
+         "scenarios.generators[0].type must be one of dummy"),
         ({"search": {"sampler": {"type": "cmaes", "sigma0": 0}}},
          "search.sampler.sigma0 must be > 0.0, got 0.0"),
         ({"search": {"sampler": {"type": "cmaes", "popsize": 3}}},
@@ -74,15 +79,16 @@ def test_overrides_are_validated_like_the_file(tmp_path: Path) -> None:
         ({"robot": {"wheels": 3}}, "robot.wheels is not a known field"),
         ({"lidar": {"n_beams": "many"}}, "lidar.n_beams must be an integer, got 'many'"),
         ({"cost": {"collision": -1}}, "cost.collision must be >= 0.0, got -1"),
-        ({"scenarios": {"generator": {"type": "dummy", "n_obstacles": -2}}},
-         "scenarios.generator: n_obstacles must be >= 0, got -2"),
-        ({"scenarios": {"generator": {"type": "dummy", "n_obstacle": 2}}},
-         "scenarios.generator.n_obstacle is not a known field; allowed: n_obstacles"),
-        ({"scenarios": {"generator": {"n_obstacles": 2}}},
-         "scenarios.generator must be a mapping with a 'type' key"),
-        ({"scenarios": {"generator": {"type": "dummy"}, "train": {"count": 0}}},
+        ({"scenarios": {"generators": [{"type": "dummy", "n_obstacles": -2}]}},
+         "scenarios.generators[0]: n_obstacles must be >= 0, got -2"),
+        ({"scenarios": {"generators": [{"type": "dummy"}, {"type": "dummy", "n_obstacle": 2}]}},
+         "scenarios.generators[1].n_obstacle is not a known field; allowed: n_obstacles"),
+        ({"scenarios": {"generators": [{"n_obstacles": 2}]}},
+         "scenarios.generators[0] must be a mapping with a 'type' key"),
+        ({"scenarios": {"generators": []}}, "scenarios.generators must be a non-empty list"),
+        ({"scenarios": {"generators": [{"type": "dummy"}], "train": {"count": 0}}},
          "scenarios.train.count must be >= 1, got 0"),
-        ({"scenarios": {"generator": {"type": "dummy"}, "validation": {"seed": 0},
+        ({"scenarios": {"generators": [{"type": "dummy"}], "validation": {"seed": 0},
                         "train": {"seed": 0}}}, "need different seeds"),
         ({"controller": {"start": "baseline"}}, "controller.start must be 'paper' or a path"),
         ({"controller": {"start": "missing.json"}}, "controller.start: no such file"),
@@ -117,3 +123,16 @@ def test_yaml_is_read_safely(tmp_path: Path) -> None:
     path.write_text("!!python/object/apply:os.system ['true']\n")
     with pytest.raises(yaml.YAMLError):
         load_config(path)
+
+
+def test_the_simulator_generators_are_found_by_name(tmp_path: Path) -> None:
+    scenarios = pytest.importorskip("fuzzynav.sim.scenarios")
+    names = sorted(scenarios.SCENARIOS)
+    data = base_data(tmp_path, scenarios={"generators": [{"type": n} for n in names]})
+    config = config_from_data(data)
+    for name, entry in zip(names, config.scenarios.generators, strict=True):
+        assert entry.type == name
+        assert isinstance(entry.params, scenarios.get_scenario(name).params_type)
+    path = tmp_path / "resolved.yaml"
+    dump_config(config, path)
+    assert load_config(path) == config  # paper_a/b/c share one Params type, yet keep their names

@@ -28,8 +28,9 @@ def test_one_and_two_processes_give_identical_metrics() -> None:
     X = np.random.default_rng(0).random((5, 4))
     seeds = scenario_seeds(3, 6)
     episodes = SphereEpisodes(dim=4)
-    serial = run_batch(episodes, X, seeds, n_jobs=1)
-    parallel = run_batch(episodes, X, seeds, n_jobs=2)
+    kinds = np.arange(6) % 2
+    serial = run_batch(episodes, X, seeds, n_jobs=1, kinds=kinds)
+    parallel = run_batch(episodes, X, seeds, n_jobs=2, kinds=kinds)
     assert serial.keys() == parallel.keys()
     for name in serial:
         np.testing.assert_array_equal(serial[name], parallel[name])
@@ -37,7 +38,7 @@ def test_one_and_two_processes_give_identical_metrics() -> None:
 
 
 def test_wrong_metric_shape_is_refused() -> None:
-    def bad(X: np.ndarray, seeds: np.ndarray) -> dict[str, np.ndarray]:
+    def bad(X: np.ndarray, seeds: np.ndarray, kinds: np.ndarray) -> dict[str, np.ndarray]:
         return {"path_ratio": np.ones(X.shape[0])}
 
     with pytest.raises(ValueError, match=r"expected \(P, S\)"):

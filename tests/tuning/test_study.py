@@ -51,7 +51,7 @@ def test_trials_carry_named_coordinates_seed_and_metrics(make_config) -> None:
 
 
 def test_fixed_training_split_gives_every_generation_the_same_seed(make_config) -> None:
-    config = make_config(scenarios={"generator": {"type": "dummy"},
+    config = make_config(scenarios={"generators": [{"type": "dummy"}],
                                     "train": {"count": 3, "seed": 9, "resample": False}},
                          search={"generations": 2})
     outcome = run_search(config, sphere_objective(config), None)

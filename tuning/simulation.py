@@ -1,0 +1,97 @@
+"""The episode function of the tuner: candidate vectors x scenario seeds -> per-episode metrics.
+
+Episode ``(i, j)`` decodes ``X[i]`` with the parameter codec and drives scenario ``j``, which the
+registered generator draws from ``seeds[j]``; its sensor noise and wheel slip come from a
+generator seeded with ``seeds[j]`` too (``fuzzynav.sim.noise.ScenarioNoise``), so every
+candidate meets the same scenario with the same noise (common random numbers), and an episode
+does not depend on which other episodes share its batch or its process.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+
+from fuzzynav.controllers.navigator import FuzzyNavigator
+from fuzzynav.params import ControllerLimits, ControllerParams, ParamCodec
+from fuzzynav.sim.noise import ScenarioNoise
+from fuzzynav.sim.policies import navigator_policy
+from fuzzynav.sim.rollout import RolloutConfig, RolloutResult, rollout
+from fuzzynav.sim.scenarios import get_scenario
+from fuzzynav.sim.world import World, stack_worlds, tile_world
+
+__all__ = ["SimulationEpisodes", "episode_metrics", "scenario_batch"]
+
+
+def scenario_batch(scenario: str, params: Any, seeds: np.ndarray) -> World:
+    """(S,) seeds -> a World of S episodes; episode ``j`` is drawn from ``seeds[j]`` alone."""
+    generate = get_scenario(scenario).generate
+    return stack_worlds([generate(params, 1, np.random.default_rng(int(s))) for s in seeds])
+
+
+def episode_metrics(result: RolloutResult) -> dict[str, np.ndarray]:
+    """The rollout's metrics in the tuner's contract (``tuning.cost``), each (B,).
+
+    ``path_ratio`` charges an episode that does not arrive with the straight distance it had
+    left to the goal: (driven + remaining) / route, so stopping short never looks cheap.
+    """
+    m = result.metrics
+    route = np.where(m.path_ratio > 0, m.path_length_m / np.where(m.path_ratio > 0, m.path_ratio,
+                                                                    1.0), np.nan)
+    driven = m.path_length_m + np.where(m.arrived, 0.0, m.goal_error_m)
+    adjusted = np.where(np.isfinite(route) & (route > 0), driven / route, m.path_ratio)
+    return {
+        "path_ratio": np.where(m.arrived, m.path_ratio, adjusted),
+        "collision": m.collided.astype(bool),
+        "timeout": m.timeout.astype(bool),
+        "arrived": m.arrived.astype(bool),
+        "smoothness": m.mean_abs_jerk_mps3,
+        "angular_accel_radps2": m.mean_abs_angular_accel_radps2,
+        "clearance_m": m.min_clearance_m,
+        "time_to_goal_s": m.time_to_goal_s,
+        "oaflc_fraction": m.oaflc_fraction,
+    }
+
+
+def _rows(params: ControllerParams, index: np.ndarray) -> ControllerParams:
+    return ControllerParams(**{f.name: np.asarray(getattr(params, f.name))[index]
+                               for f in fields(ControllerParams)})
+
+
+@dataclass(frozen=True)
+class SimulationEpisodes:
+    """Picklable ``(X (p, D), seeds (s,)) -> {metric: (p, s)}`` over the batch simulator."""
+
+    scenario: str  # a registered scenario generator
+    scenario_params: Any  # its Params
+    rollout_config: RolloutConfig  # robot, lidar, perception, time limit, noise
+    limits: ControllerLimits  # the codec's feasible set
+    obstacle_radius_max_m: float = 0.8  # R_o cap of the zones [m]
+
+    def navigator(self, X: np.ndarray, repeats: int) -> FuzzyNavigator:
+        """Candidates ``X`` (p, D), each repeated for ``repeats`` consecutive episodes."""
+        params = ParamCodec(self.limits).decode(np.atleast_2d(X))
+        rows = np.repeat(np.arange(params.batch_shape[0]), repeats)
+        return FuzzyNavigator.from_params(_rows(params, rows), self.limits,
+                                          self.rollout_config.robot.radius_m,
+                                          self.obstacle_radius_max_m)
+
+    def run(self, X: np.ndarray, seeds: np.ndarray, record: bool = False) -> RolloutResult:
+        """The rollout of every candidate on every scenario, candidate index outer."""
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        seeds = np.asarray(seeds, dtype=np.uint64)
+        world = tile_world(scenario_batch(self.scenario, self.scenario_params, seeds), len(X))
+        policy = navigator_policy(self.navigator(X, len(seeds)))
+        config = self.rollout_config
+        if record != config.record:
+            from dataclasses import replace
+
+            config = replace(config, record=record)
+        return rollout(world, policy, config, ScenarioNoise(seeds, len(X)))
+
+    def __call__(self, X: np.ndarray, seeds: np.ndarray) -> dict[str, np.ndarray]:
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        metrics = episode_metrics(self.run(X, seeds))
+        return {k: v.reshape(len(X), len(seeds)) for k, v in metrics.items()}
