@@ -136,3 +136,12 @@ def test_the_simulator_generators_are_found_by_name(tmp_path: Path) -> None:
     path = tmp_path / "resolved.yaml"
     dump_config(config, path)
     assert load_config(path) == config  # paper_a/b/c share one Params type, yet keep their names
+
+
+@pytest.mark.parametrize("path", sorted(Path(__file__).parents[2].glob("configs/*.yaml")),
+                         ids=lambda p: p.stem)
+def test_every_shipped_config_loads(path: Path) -> None:
+    pytest.importorskip("fuzzynav.sim.scenarios")
+    config = load_config(path)
+    assert config.name == path.stem
+    assert config.scenarios.train.count % len(config.scenarios.generators) == 0
