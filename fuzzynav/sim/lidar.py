@@ -18,7 +18,7 @@ __all__ = ["beam_angles", "cast_rays", "scan"]
 
 # Episodes per chunk are chosen so that a chunk's (chunk, R, S + K) temporaries stay near this
 # many elements: big enough to amortise numpy's per-call cost, small enough to stay in cache.
-_CHUNK_ELEMENTS = 1 << 17
+_CHUNK_ELEMENTS = 1 << 16
 
 
 def beam_angles(params: LidarParams) -> np.ndarray:

@@ -1,0 +1,100 @@
+"""Closed-loop throughput: robot-steps per second of the batched simulator against a per-episode
+loop over the same code, and peak memory at the largest batch.
+
+A robot-step is one control period of one episode: scan, perception, policy, limits,
+kinematics, encoders, dead-reckoning, obstacle motion, contact check and metrics. The world is
+the warehouse generator with ``n_moving`` people and forklifts and no pallets. The policy comes
+from ``policy_factory(batch) -> Policy`` so that the fuzzy navigator can be plugged in; the
+default is the go-to-target stand-in. Call with OMP/OPENBLAS threads set to 1 for one-core
+numbers (``scripts/bench_sim.py`` does).
+"""
+
+from __future__ import annotations
+
+import resource
+import time
+import tracemalloc
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from fuzzynav.robot import LidarParams
+from fuzzynav.sim.perception import PerceptionParams
+from fuzzynav.sim.policies import go_to_target_policy
+from fuzzynav.sim.rollout import Policy, RolloutConfig, init_state, step
+from fuzzynav.sim.scenarios.warehouse import WarehouseParams, generate_warehouse
+from fuzzynav.sim.world import World, take_episodes
+
+__all__ = ["bench_closed_loop", "bench_world"]
+
+
+def bench_world(n_episodes: int, n_moving: int = 10, seed: int = 0) -> World:
+    """Warehouse episodes with ``n_moving`` moving obstacles (one in five a forklift)."""
+    forklifts = n_moving // 5
+    params = WarehouseParams(n_people=n_moving - forklifts, n_forklifts=forklifts, n_pallets=0,
+                             keep_clear_m=0.5)
+    return generate_warehouse(params, n_episodes, seed)
+
+
+def _run(config: RolloutConfig, world: World, policy: Policy, n_steps: int, seed: int) -> float:
+    """Seconds for ``n_steps`` periods of the whole batch (episodes never end early here)."""
+    rng = np.random.default_rng(seed)
+    state = init_state(config, world)
+    t0 = time.perf_counter()
+    for _ in range(n_steps):
+        state, _, _ = step(config, world, state, policy, rng)
+    return time.perf_counter() - t0
+
+
+def bench_closed_loop(
+    batch_sizes: Sequence[int] = (1, 16, 64, 256, 1024, 4096),
+    n_steps: int = 20,
+    policy_factory: Callable[[int], Policy] | None = None,
+    n_beams: int = 400,
+    n_moving: int = 10,
+    loop_episodes: int = 8,
+    memory_batch: int | None = 4096,
+    seed: int = 0,
+) -> dict:
+    """Measure robot-steps/s per batch size, the per-episode loop reference, and memory.
+
+    Returns a JSON-ready dict: ``rows`` (one per batch size: batch, seconds, robot_steps_per_s),
+    ``loop_reference`` (the same code run episode by episode with B = 1), ``memory`` (peak
+    traced numpy/Python allocation and the process's max RSS during a ``memory_batch`` run),
+    and the settings.
+    """
+    policy_factory = policy_factory or (lambda batch: go_to_target_policy())
+    # Collisions and arrivals must not shrink the work: count contacts, never stop.
+    config = RolloutConfig(lidar=LidarParams(n_beams=n_beams),
+                           perception=PerceptionParams(n_slots=10), end_on_collision=False,
+                           max_time_s=1e6)
+    largest = max(list(batch_sizes) + [memory_batch or 0, loop_episodes])
+    world_all = bench_world(largest, n_moving, seed)
+    rows = []
+    for b in batch_sizes:
+        world = take_episodes(world_all, slice(0, b))
+        _run(config, world, policy_factory(b), 1, seed)  # warm-up
+        steps = max(2, min(n_steps, int(20_000 / b) + 2))
+        sec = _run(config, world, policy_factory(b), steps, seed)
+        rows.append({"batch": b, "steps": steps, "seconds": sec,
+                     "robot_steps_per_s": b * steps / sec})
+    loop_sec = 0.0
+    for e in range(loop_episodes):
+        one = take_episodes(world_all, [e])
+        loop_sec += _run(config, one, policy_factory(1), n_steps, seed + e)
+    loop = {"episodes": loop_episodes, "steps": n_steps, "seconds": loop_sec,
+            "robot_steps_per_s": loop_episodes * n_steps / loop_sec}
+    memory = None
+    if memory_batch:
+        world = take_episodes(world_all, slice(0, memory_batch))
+        tracemalloc.start()
+        _run(config, world, policy_factory(memory_batch), 2, seed)
+        _, peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        memory = {"batch": memory_batch, "traced_peak_mib": peak / 2**20,
+                  "max_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+    best = max(rows, key=lambda r: r["robot_steps_per_s"])
+    return {"n_beams": n_beams, "n_moving": n_moving,
+            "n_wall_segments": int(world_all.walls.shape[1]), "rows": rows,
+            "best": {"batch": best["batch"], "robot_steps_per_s": best["robot_steps_per_s"]},
+            "loop_reference": loop, "memory": memory}
