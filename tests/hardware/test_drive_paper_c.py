@@ -1,0 +1,130 @@
+"""Hardware in the loop with the real runtime: ``fuzzynav drive`` with the paper baseline drives
+the emulated robot through the paper's scenario (c), and stops it on SIGINT and SIGTERM."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hardware_rig import close_rig, make_rig, room_world
+
+from fuzzynav.cli import main
+from fuzzynav.controller_file import ControllerFile, save_controller
+from fuzzynav.controllers import paper_baseline
+from fuzzynav.hardware.drive import read_drive_log
+from fuzzynav.params import ControllerLimits
+from fuzzynav.robot import LidarParams
+from fuzzynav.runtime import Controller
+from fuzzynav.sim.obstacles import obstacle_state
+from fuzzynav.sim.policies import navigator_policy
+from fuzzynav.sim.rollout import RolloutConfig, rollout
+from fuzzynav.sim.scenarios import get_scenario
+
+TIME_SCALE = 3.0  # simulated seconds per real second
+BOARD_WATCHDOG_S = 1.0  # simulated seconds; a loaded machine may stall the loop for a moment
+
+
+@pytest.fixture(scope="module")
+def baseline_json(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("controller") / "paper_baseline.json"
+    save_controller(path, ControllerFile.from_params(paper_baseline(), ControllerLimits()))
+    return path
+
+
+def _clearance(trajectory: np.ndarray, world, robot_radius_m: float) -> float:
+    """Smallest gap between the robot's disc and any obstacle disc along ``trajectory`` [m]."""
+    gaps = []
+    for t, x, y, _ in trajectory[::5]:
+        obs = obstacle_state(world.obstacles, float(t))
+        centre, radius = obs.centre_xy[0][obs.active[0]], obs.radius_m[0][obs.active[0]]
+        if len(centre):
+            gaps.append(np.min(np.hypot(*(centre - [x, y]).T) - radius - robot_radius_m))
+    return float(min(gaps))
+
+
+def test_drive_brings_the_robot_to_the_goal_in_paper_c(baseline_json, tmp_path) -> None:
+    world = get_scenario("paper_c")(1)
+    rig = make_rig(world, scale=TIME_SCALE, lidar_params=LidarParams(),
+                   rng=np.random.default_rng(0))
+    log_path = tmp_path / "paper_c.jsonl"
+    (wx, wy), (gx, gy) = world.waypoints[0]
+    try:
+        code = main(["drive", str(baseline_json), "--lidar", rig.lidar.port,
+                     "--motors", rig.board.port, "--waypoint", f"{wx},{wy}",
+                     "--goal", f"{gx},{gy}", "--log", str(log_path),
+                     "--time-scale", str(TIME_SCALE), "--board-watchdog", str(BOARD_WATCHDOG_S),
+                     "--max-time", "120"])
+        trajectory = rig.robot.trajectory()
+        command = rig.robot.command
+    finally:
+        close_rig(rig)
+    records = read_drive_log(log_path)
+    assert code == 0, records[-1]
+    assert records[-1]["reason"] == "arrived"
+    assert command == (0.0, 0.0)
+
+    ctrl = Controller.load(baseline_json)
+    x, y = trajectory[-1, 1:3]
+    # The true robot, not its dead-reckoned estimate, is at the goal and went past the target.
+    assert np.hypot(x - gx, y - gy) < ctrl.file.navigation.goal_tolerance_m + 0.15
+    near_target = np.min(np.hypot(trajectory[:, 1] - wx, trajectory[:, 2] - wy))
+    assert near_target < ctrl.file.navigation.waypoint_reach_m + 0.15
+    # The loop over serial ports reproduces the batch simulator's run of the same controller
+    # (one revolution of extra latency, lidar quantisation, asynchronous timing), and in
+    # particular does not collide where the simulator does not.
+    sim = rollout(world, navigator_policy(ctrl.navigator),
+                  RolloutConfig(robot=ctrl.robot, lidar=ctrl.lidar, end_on_collision=False,
+                                sensor_noise=False)).metrics
+    gap = _clearance(trajectory, world, ctrl.robot.radius_m)
+    assert bool(sim.arrived[0])
+    assert abs(gap - float(sim.min_clearance_m[0])) < 0.15, (gap, sim.min_clearance_m)
+    if sim.min_clearance_m[0] > 0:
+        assert gap > 0.0, f"collided on the emulated hardware (gap {gap:.3f} m), not in the sim"
+    modes = {r["mode"] for r in records if r["event"] == "step"}
+    assert "OAFLC" in modes  # the oncoming robot was avoided, not merely missed
+
+    png = tmp_path / "paper_c.png"
+    assert main(["plot-log", str(log_path), "--out", str(png)]) == 0
+    assert png.stat().st_size > 1000
+
+
+@pytest.mark.parametrize(("signum", "exit_code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_signal_to_the_drive_process_stops_the_motors(baseline_json, tmp_path, signum,
+                                                      exit_code) -> None:
+    rig = make_rig(room_world(goal=(2.5, 0.0)), scale=2.0)
+    log_path = tmp_path / "drive.jsonl"
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "fuzzynav.cli", "drive", str(baseline_json),
+         "--lidar", rig.lidar.port, "--motors", rig.board.port, "--goal", "2.5,0",
+         "--log", str(log_path), "--time-scale", "2", "--board-watchdog", "5"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        deadline = time.monotonic() + 30.0
+        while not any(c[0] == "SPD" and c[1:] != ["0", "0"] for c in rig.board.commands):
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline, "the drive never started moving"
+            time.sleep(0.02)
+        time.sleep(0.3)
+        sent = time.monotonic()
+        proc.send_signal(signum)
+        _, err = proc.communicate(timeout=15.0)
+        stop = next((s for s in rig.board.stops if s.real_s >= sent and s.reason == "STOP"),
+                    None)
+        command = rig.robot.command
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+        close_rig(rig)
+    assert proc.returncode == exit_code, err
+    assert stop is not None and stop.real_s - sent < 0.5 + 0.5
+    assert command == (0.0, 0.0)
+    expected = "interrupted" if signum == signal.SIGINT else "terminated"
+    assert read_drive_log(log_path)[-1]["reason"] == expected
