@@ -21,6 +21,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", metavar="DIR",
                         help="results directory for this run (default: results/<name>)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--benchmark", action="store_true",
+                        help="only time one generation with 1 and 2 processes, then exit")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -51,6 +53,12 @@ def run(args: argparse.Namespace) -> int:
         print(f"fuzzynav tune: {err}", file=sys.stderr)
         return 2
     objective = objective_module.build_objective(config)
+    if args.benchmark:
+        times = objective.benchmark((1, 2))
+        print(f"one generation ({config.search.population} candidates x "
+              f"{config.scenarios.train.count} scenarios): {times[1]:.3f} s with 1 process, "
+              f"{times[2]:.3f} s with 2; speedup {times[1] / times[2]:.2f}x")
+        return 0
     result = run_tuning(config, objective, progress=False if args.no_progress else None,
                         handle_sigint=True)
     outcome = result.outcome

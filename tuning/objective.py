@@ -19,7 +19,7 @@ import numpy as np
 
 from tuning.config import ScenariosConfig, TuneConfig
 from tuning.cost import objective_values, summarise
-from tuning.parallel import EpisodeFn, run_batch, scenario_seeds
+from tuning.parallel import EpisodeFn, benchmark_generation, run_batch, scenario_seeds
 
 __all__ = [
     "BatchObjective",
@@ -96,6 +96,17 @@ class BatchObjective:
         metrics = run_batch(self.episodes, X, seeds, self.config.n_jobs, kinds)
         values = objective_values(metrics, self.config.cost, self.objective_names)
         return Evaluation(values=values, metrics=metrics, seeds=seeds, kinds=kinds)
+
+    def benchmark(self, n_jobs: Sequence[int] = (1, 2), repeats: int = 3) -> dict[int, float]:
+        """Wall time [s] of one training generation (P candidates around the warm start x
+        train scenarios) per ``n_jobs``; see :func:`tuning.parallel.benchmark_generation`."""
+        rng = np.random.default_rng(self.config.search.seed)
+        P, D = self.config.search.population, len(self.names)
+        X = np.clip(self.x0 + 0.1 * rng.standard_normal((P, D)), 0.0, 1.0)
+        count = self.config.scenarios.train.count
+        seeds = scenario_seeds(self.config.scenarios.train.seed, count)
+        kinds = np.arange(count) % len(self.config.scenarios.generators)
+        return benchmark_generation(self.episodes, X, seeds, n_jobs, repeats, kinds)
 
     def export(self, x: np.ndarray, path: Path) -> None:
         if self.exporter is not None:

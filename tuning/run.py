@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import optuna
+from optuna.storages import BaseStorage
 from optuna.trial import TrialState
 
 from tuning.config import TuneConfig, dump_config
@@ -55,7 +56,8 @@ def run_tuning(
     claim = claim_journal(config.storage.url, run_dir)
     stop = StopFlag()
     try:
-        with _progress(config, progress) as update, _sigint(stop, handle_sigint):
+        done = _n_complete(storage, config.study_name)
+        with _progress(config, progress, done) as update, _sigint(stop, handle_sigint):
             outcome = run_search(config, objective, storage, seed=seed,
                                  sole_writer=claim is not None, stop=stop,
                                  on_generation=update)
@@ -68,26 +70,32 @@ def run_tuning(
 
 
 @contextmanager
-def _progress(config: TuneConfig, enabled: bool | None) -> Iterator:
+def _progress(config: TuneConfig, enabled: bool | None, done: int) -> Iterator:
+    """A bar of COMPLETE trials out of the budget; trials done before this run (a resume) are
+    its starting point, so that the rate and the ETA are this run's."""
     from tqdm import tqdm
 
-    bar = tqdm(total=config.search.budget, desc=config.name, unit="trial",
+    bar = tqdm(total=config.search.budget, initial=done, desc=config.name, unit="trial",
                disable=None if enabled is None else not enabled, dynamic_ncols=True)
-    started: list[int] = []
 
     def update(study: optuna.Study, n_complete: int) -> None:
-        if not started:  # trials done before this run (resume) do not count towards the rate
-            started.append(n_complete)
-        bar.n = n_complete
         best = _best(study)
         if best is not None:
             bar.set_postfix(best=f"{best:.4g}", refresh=False)
-        bar.refresh()
+        bar.update(n_complete - bar.n)
 
     try:
         yield update
     finally:
         bar.close()
+
+
+def _n_complete(storage: BaseStorage, study_name: str) -> int:
+    try:
+        study_id = storage.get_study_id_from_name(study_name)
+    except KeyError:
+        return 0
+    return len(storage.get_all_trials(study_id, deepcopy=False, states=(TrialState.COMPLETE,)))
 
 
 def _best(study: optuna.Study) -> float | None:

@@ -46,7 +46,9 @@ __all__ = [
     "worker_id",
 ]
 
-_POLL_S = 0.5
+_POLL_S = 0.5  # [s]
+# How long to wait for another worker's first result before sampling without one [s].
+_FIRST_RESULT_WAIT_S = 300.0
 
 
 class StopFlag:
@@ -139,6 +141,7 @@ def run_search(
         study.enqueue_trial(dict(zip(names, map(float, objective.x0), strict=True)),
                             user_attrs={"warm_start": True}, skip_if_exists=True)
     budget = config.search.budget
+    started = time.monotonic()
     while not stop.requested:
         trials = study.get_trials(deepcopy=False)
         waiting = sum(t.state == TrialState.WAITING for t in trials)
@@ -149,7 +152,8 @@ def run_search(
         if waiting:
             size = waiting  # the warm start, evaluated alone so CMA-ES can centre on it
         else:
-            if not any(t.state == TrialState.COMPLETE for t in trials):
+            if not any(t.state == TrialState.COMPLETE for t in trials) and (
+                    time.monotonic() - started < _FIRST_RESULT_WAIT_S):
                 # Another worker is evaluating the warm start; samplers need one result first.
                 time.sleep(_POLL_S)
                 continue

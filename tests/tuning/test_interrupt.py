@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -20,8 +21,9 @@ from tuning.storage import open_storage
 SPHERE = Path(__file__).with_name("sphere.py")
 
 
-def _config(tmp_path: Path, generations: int) -> tuple[Path, Path]:
-    data = base_data(tmp_path, search={"generations": generations, "population": 5})
+def _config(tmp_path: Path, generations: int, n_jobs: int = 1) -> tuple[Path, Path]:
+    data = base_data(tmp_path, search={"generations": generations, "population": 5},
+                     n_jobs=n_jobs)
     path = tmp_path / "c.yaml"
     path.write_text(yaml.safe_dump(data))
     return path, tmp_path / "results" / "sphere"
@@ -37,9 +39,11 @@ def _trials(run_dir: Path) -> list[optuna.trial.FrozenTrial]:
     return study.get_trials(deepcopy=False)
 
 
-def _start(config: Path, env: dict[str, str], delay: float) -> subprocess.Popen:
+def _start(config: Path, env: dict[str, str], delay: float,
+           new_session: bool = False) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, str(SPHERE), str(config), "--delay", str(delay)],
-                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            start_new_session=new_session)
 
 
 def _wait_for(run_dir: Path, n_complete: int, proc: subprocess.Popen, timeout: float = 60) -> None:
@@ -87,10 +91,11 @@ def test_kill_9_at_random_moments_then_resume(tmp_path: Path, subprocess_env) ->
 
 
 def test_ctrl_c_finishes_the_generation_and_exports(tmp_path: Path, subprocess_env) -> None:
-    config, run_dir = _config(tmp_path, generations=50)
-    proc = _start(config, subprocess_env, delay=0.1)
+    # Two processes per generation, and SIGINT to the whole process group, as a terminal sends.
+    config, run_dir = _config(tmp_path, generations=50, n_jobs=2)
+    proc = _start(config, subprocess_env, delay=0.1, new_session=True)
     _wait_for(run_dir, 6, proc)
-    proc.send_signal(signal.SIGINT)
+    os.killpg(proc.pid, signal.SIGINT)
     assert proc.wait(timeout=60) == 0, proc.stderr.read().decode()
     trials = _trials(run_dir)
     assert all(t.state == TrialState.COMPLETE for t in trials)

@@ -87,3 +87,13 @@ def test_cli_reports_a_bad_config(tmp_path: Path, capsys) -> None:
 def test_unwired_objective_says_where_to_wire_it(make_config) -> None:
     with pytest.raises(NotImplementedError, match="tuning.objective.build_objective"):
         tuning.objective.build_objective(make_config())
+
+
+def test_cli_benchmark_times_one_generation(tmp_path: Path, monkeypatch, capsys) -> None:
+    path = tmp_path / "c.yaml"
+    path.write_text(yaml.safe_dump(base_data(tmp_path)))
+    monkeypatch.setattr(tuning.objective, "build_objective", sphere_objective)
+    assert main(["tune", str(path), "--benchmark"]) == 0
+    out = capsys.readouterr().out
+    assert "one generation (6 candidates x 4 scenarios)" in out and "speedup" in out
+    assert not (tmp_path / "results" / "sphere").exists()  # nothing tuned, nothing written
