@@ -3,6 +3,7 @@ check fails a test that leaks an emulator thread, so the suite leaves no pty or 
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 from collections.abc import Iterator
@@ -18,9 +19,23 @@ def rig() -> Iterator[Rig]:
     close_rig(r)
 
 
+def _open_ptys() -> set[str]:
+    """The pseudo-terminal ends this process holds open."""
+    ends = set()
+    for fd in os.listdir("/proc/self/fd"):
+        try:
+            target = os.readlink(f"/proc/self/fd/{fd}")
+        except OSError:
+            continue
+        if target.startswith(("/dev/pts/", "/dev/ptmx")):
+            ends.add(f"{fd}:{target}")
+    return ends
+
+
 @pytest.fixture(autouse=True)
-def _no_leaked_threads() -> Iterator[None]:
+def _no_leaked_threads_or_ptys() -> Iterator[None]:
     before = set(threading.enumerate())
+    ptys_before = _open_ptys()
     yield
     deadline = time.monotonic() + 3.0
     while True:
@@ -30,3 +45,4 @@ def _no_leaked_threads() -> Iterator[None]:
             break
         time.sleep(0.02)
     assert not leaked, f"threads left running: {leaked}"
+    assert _open_ptys() <= ptys_before, f"ptys left open: {_open_ptys() - ptys_before}"
