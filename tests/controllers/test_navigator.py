@@ -1,0 +1,178 @@
+"""The switch between TFLC and OAFLC (Section IV): which controller drives, fed with what.
+
+Geometry used throughout (the paper baseline, robot at the origin heading +x at 0.6 m/s,
+obstacles of the paper's radius R_o = 0.8 m): R1 = 0.8 + 0.2 + 0.2 = 1.2 m, X = 0.6 * 2 = 1.2 m,
+the safe zone's far disc R2 = 0.3 * 2 = 0.6 m, reaching 1.8 m ahead. A static obstacle's
+avoiding zone (R2' = 0) is the disc (P, 1.2 m); a moving one's at 0.3 m/s equals the safe zone.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fuzzynav.controllers import (
+    MODE_ARRIVED,
+    MODE_OAFLC,
+    MODE_TFLC,
+    FuzzyNavigator,
+    ObstacleEstimates,
+    oaflc_inputs,
+    paper_baseline,
+    tflc_inputs,
+)
+from fuzzynav.fis import evaluate
+from fuzzynav.params import ParamCodec
+
+CODEC = ParamCodec()
+LIMITS = CODEC.limits
+NAV = FuzzyNavigator.from_params(paper_baseline(), LIMITS)
+POSE = np.array([[0.0, 0.0, 0.0]])  # (1, 3) x, y [m], heading [rad]
+SPEED = np.array([0.6])  # [m/s]
+R_O = 0.8  # [m]
+TARGET = np.array([[3.0, 1.0]])  # [m]
+NOT_ARRIVED = np.array([False])
+
+
+def _obstacles(centres, velocities, radius: float = R_O, valid=None) -> ObstacleEstimates:
+    c = np.asarray(centres, dtype=float)[None]  # (1, K, 2)
+    k = c.shape[1]
+    return ObstacleEstimates(
+        centre_xy=c,
+        radius_m=np.full((1, k), radius),
+        velocity_xy=np.asarray(velocities, dtype=float)[None],
+        valid=np.ones((1, k), dtype=bool) if valid is None else np.asarray(valid)[None],
+    )
+
+
+def _tflc_wheels(nav: FuzzyNavigator = NAV, pose=POSE, target=TARGET) -> np.ndarray:
+    return evaluate(nav.tflc, tflc_inputs(pose, target))
+
+
+def _oaflc_wheels(centre, velocity, nav: FuzzyNavigator = NAV, pose=POSE) -> np.ndarray:
+    o = oaflc_inputs(pose, np.asarray(centre, float)[None], np.asarray(velocity, float)[None])
+    o[:, 1] += getattr(nav, "pass_bias_rad", 0.0)  # the navigator's keep-right bias of P_o
+    return evaluate(nav.oaflc, o)
+
+
+def test_safe_but_not_avoiding_zone_keeps_tflc() -> None:
+    """A static obstacle 1.5 m ahead is inside the safe zone but outside its avoiding zone."""
+    obs = _obstacles([[1.5, 0.0]], [[0.0, 0.0]])
+    out = NAV.step(POSE, SPEED, TARGET, NOT_ARRIVED, obs)
+    assert out.in_safe_zone.tolist() == [[True]]
+    assert out.in_avoiding_zone.tolist() == [[False]]
+    assert out.mode.tolist() == [MODE_TFLC] and out.obstacle.tolist() == [-1]
+    np.testing.assert_array_equal(out.wheel_speeds_mps, _tflc_wheels())
+
+
+def test_inside_both_zones_switches_to_oaflc_fed_with_the_nearest_such_obstacle() -> None:
+    """Slot 0 is the nearest obstacle but only in the safe zone; slots 1 and 2 are in both; slot 3
+    would be nearest of all but is not valid. OAFLC drives, fed with slot 2."""
+    centres = [[1.4, 0.4], [1.7, 0.0], [1.5, -0.3], [0.5, 0.0]]
+    velocities = [[0.0, 0.0], [-0.3, 0.0], [-0.3, 0.0], [-0.3, 0.0]]
+    obs = _obstacles(centres, velocities, valid=[True, True, True, False])
+    out = NAV.step(POSE, SPEED, TARGET, NOT_ARRIVED, obs)
+    assert out.in_safe_zone.tolist() == [[True, True, True, False]]
+    assert out.in_avoiding_zone.tolist() == [[False, True, True, False]]
+    assert out.mode.tolist() == [MODE_OAFLC] and out.obstacle.tolist() == [2]
+    expected = _oaflc_wheels(centres[2], velocities[2])
+    np.testing.assert_array_equal(out.wheel_speeds_mps, expected)
+    assert not np.allclose(expected, _tflc_wheels())
+
+
+def test_back_to_tflc_when_no_obstacle_is_in_both_zones_any_longer() -> None:
+    """The same obstacle, step by step: approaching fast (OAFLC), then stopped (its avoiding
+    zone shrinks to the robot's disc: TFLC), then gone behind and far (TFLC)."""
+    steps = [
+        ([[1.5, 0.0]], [[-0.3, 0.0]], MODE_OAFLC),
+        ([[1.5, 0.0]], [[0.0, 0.0]], MODE_TFLC),
+        ([[-3.0, 0.0]], [[-0.3, 0.0]], MODE_TFLC),
+    ]
+    for centres, velocities, mode in steps:
+        out = NAV.step(POSE, SPEED, TARGET, NOT_ARRIVED, _obstacles(centres, velocities))
+        assert out.mode.tolist() == [mode]
+        if mode == MODE_TFLC:
+            np.testing.assert_array_equal(out.wheel_speeds_mps, _tflc_wheels())
+        else:
+            np.testing.assert_array_equal(
+                out.wheel_speeds_mps, _oaflc_wheels(centres[0], velocities[0])
+            )
+
+
+def test_no_obstacles_is_tflc() -> None:
+    out = NAV.step(POSE, SPEED, TARGET, NOT_ARRIVED, ObstacleEstimates.empty(1, 3))
+    assert out.mode.tolist() == [MODE_TFLC]
+    np.testing.assert_array_equal(out.wheel_speeds_mps, _tflc_wheels())
+
+
+def test_arrived_gives_zero_wheels_and_mode_arrived_even_with_an_obstacle_engaged() -> None:
+    obs = _obstacles([[1.5, 0.0]], [[-0.3, 0.0]])
+    assert NAV.step(POSE, SPEED, TARGET, NOT_ARRIVED, obs).mode.tolist() == [MODE_OAFLC]
+    out = NAV.step(POSE, SPEED, TARGET, np.array([True]), obs)
+    assert out.mode.tolist() == [MODE_ARRIVED]
+    np.testing.assert_array_equal(out.wheel_speeds_mps, [[0.0, 0.0]])
+
+
+def _random_scene(rng: np.random.Generator, b: int, k: int):
+    pose = np.concatenate([rng.uniform(-1, 1, (b, 2)), rng.uniform(-np.pi, np.pi, (b, 1))], 1)
+    speed = rng.uniform(0, 0.6, b)
+    target = rng.uniform(-4, 4, (b, 2))
+    arrived = np.array([False, False, True, False][:b])
+    centre = pose[:, None, :2] + rng.uniform(-1.5, 1.5, (b, k, 2))
+    obs = ObstacleEstimates(
+        centre_xy=centre,
+        radius_m=rng.uniform(0.1, 1.2, (b, k)),  # either side of R_o [m]
+        velocity_xy=rng.uniform(-0.4, 0.4, (b, k, 2)),
+        valid=rng.uniform(size=(b, k)) < 0.8,
+    )
+    return pose, speed, target, arrived, obs
+
+
+def _row(obs: ObstacleEstimates, i: int) -> ObstacleEstimates:
+    return ObstacleEstimates(
+        obs.centre_xy[i : i + 1],
+        obs.radius_m[i : i + 1],
+        obs.velocity_xy[i : i + 1],
+        obs.valid[i : i + 1],
+    )
+
+
+def test_batched_params_equal_running_each_row_alone() -> None:
+    """B = 4 controllers (one per row: random, the corners, the baseline) in one step equal four
+    single-controller steps."""
+    rng = np.random.default_rng(5)
+    b, k = 4, 3
+    u = np.stack(
+        [
+            rng.uniform(size=CODEC.dim),
+            np.zeros(CODEC.dim),
+            np.ones(CODEC.dim),
+            CODEC.encode(paper_baseline()),
+        ]
+    )
+    params = CODEC.decode(u)
+    nav = FuzzyNavigator.from_params(params, LIMITS)
+    seen = set()
+    for trial in range(6):
+        pose, speed, target, arrived, obs = _random_scene(rng, b, k)
+        out = nav.step(pose, speed, target, arrived, obs)
+        seen.update(out.mode.tolist())
+        for i in range(b):
+            alone = FuzzyNavigator.from_params(params.row(i), LIMITS)
+            one = alone.step(
+                pose[i : i + 1],
+                speed[i : i + 1],
+                target[i : i + 1],
+                arrived[i : i + 1],
+                _row(obs, i),
+            )
+            np.testing.assert_allclose(
+                out.wheel_speeds_mps[i],
+                one.wheel_speeds_mps[0],
+                atol=1e-12,
+                err_msg=f"trial {trial} row {i}",
+            )
+            assert out.mode[i] == one.mode[0]
+            assert out.obstacle[i] == one.obstacle[0]
+            np.testing.assert_array_equal(out.in_safe_zone[i], one.in_safe_zone[0])
+            np.testing.assert_array_equal(out.in_avoiding_zone[i], one.in_avoiding_zone[0])
+    assert {MODE_TFLC, MODE_OAFLC, MODE_ARRIVED} <= seen  # every branch was exercised
