@@ -43,6 +43,9 @@ __all__ = ["fit_consequents", "params_from_controller_file", "project_params"]
 # Clarabel (bundled with cvxpy), run to tight tolerances: the answers are compared at 1e-6.
 _SOLVER = cp.CLARABEL
 _SOLVER_OPTIONS = {"tol_gap_abs": 1e-11, "tol_gap_rel": 1e-11, "tol_feas": 1e-11}
+_ACTIVE_TOL = 1e-5  # a constraint this close to holding with equality is taken as active
+_DUAL_TOL = 1e-10  # a multiplier below minus this releases its constraint
+_PRIMAL_TOL = 1e-12  # slack allowed to a polished point's constraints
 _FEASIBLE_TOL = 1e-12  # slack, relative to a block's range, of "already feasible"
 _UNFIRED_TOL = 1e-12  # a consequent fired below this share of the strongest is unfired
 
@@ -63,12 +66,16 @@ class _Bounds:
 
 
 def _feasible_set(limits: ControllerLimits) -> tuple[_Bounds, ...]:
-    """What ``ParamCodec(limits)`` decodes to, field by field (a test checks the two agree)."""
+    """What ``ParamCodec(limits)`` decodes to, field by field (a test checks the two agree).
+
+    The fuzzy systems' fields are spelled out; the zone and navigation scalars (gamma, the
+    horizon, ...) are boxes whose ends are read from the codec, so a scalar it gains is covered.
+    """
     g = limits.angle_gap_rad
     v = limits.max_wheel_speed_mps
     # Upper halves of symmetric angles: the mirrored innermost pair is g apart too.
     angle = (g / 2, np.pi - g / 2, g)
-    return (
+    systems = (
         _Bounds("tflc_angle_pts", *angle),
         _Bounds("tflc_distance_pts", 0.0, limits.distance_max_m, limits.distance_gap_m),
         _Bounds("tflc_outer_speed", 0.0, v, 0.0),  # non-decreasing along the distance labels
@@ -79,10 +86,21 @@ def _feasible_set(limits: ControllerLimits) -> tuple[_Bounds, ...]:
         _Bounds("oaflc_side_speed", 0.0, v, None),
         _Bounds("oaflc_behind_speed", 0.0, v, None),
         _Bounds("oaflc_behind_axis_speed", 0.0, v, None),
-        _Bounds("gamma_m", *limits.gamma_range_m, None),
-        _Bounds("horizon_s", *limits.horizon_range_s, None),
-        _Bounds("pass_bias_rad", *limits.pass_bias_range_rad, None),
     )
+    codec = ParamCodec(limits)
+    lowest, highest = codec.decode(np.zeros(codec.dim)), codec.decode(np.ones(codec.dim))
+    scalars = tuple(
+        _Bounds(f.name, float(getattr(lowest, f.name)), float(getattr(highest, f.name)), None)
+        for f in fields(ControllerParams)
+        if np.ndim(getattr(lowest, f.name)) == 0
+    )
+    return systems + scalars
+
+
+def _scalar_fields() -> tuple[str, ...]:
+    """The zone and navigation scalars of ControllerParams (no P axis: shape ())."""
+    shapes = _field_shapes(ControllerLimits())
+    return tuple(name for name, shape in shapes.items() if shape == ())
 
 
 def _field_shapes(limits: ControllerLimits) -> dict[str, tuple[int, ...]]:
@@ -151,15 +169,22 @@ def _project_field(x: np.ndarray, b: _Bounds) -> np.ndarray:
         return np.clip(x, b.low, b.high)
     k = x.shape[-1]
     rows = x.reshape(-1, k)  # (R, K)
-    scale = b.high - b.low
-    t = cp.Variable(rows.shape)
-    target = (rows - b.low) / scale
-    problem = cp.Problem(
-        cp.Minimize(cp.sum_squares(t - target)),
-        [t >= 0, t <= 1, t[:, 1:] - t[:, :-1] >= b.gap / scale],
+    n = rows.size
+    scale = b.high - b.low  # unknowns t = (x - low) / scale, in [0, 1]
+    target = ((rows - b.low) / scale).ravel()  # (R K,)
+    eye = np.eye(n)
+    steps = eye[1:] - eye[:-1]  # (n - 1, n): t_(i+1) - t_i, also across rows: drop those
+    steps = steps[(np.arange(n - 1) % k) != k - 1]
+    t = _solve_qp(
+        p=eye,
+        q=-target,
+        g=np.vstack([-eye, eye, -steps]),  # t >= 0, t <= 1, t_(i+1) - t_i >= gap / scale
+        h=np.concatenate([np.zeros(n), np.ones(n), np.full(len(steps), -b.gap / scale)]),
+        what=b.field,
     )
-    _solve(problem, b.field)
-    return _repair_ordered(b.low + scale * t.value, b.low, b.high, b.gap).reshape(x.shape)
+    return _repair_ordered(b.low + scale * t.reshape(rows.shape), b.low, b.high, b.gap).reshape(
+        x.shape
+    )
 
 
 def _repair_ordered(x: np.ndarray, low: float, high: float, gap: float) -> np.ndarray:
@@ -169,10 +194,74 @@ def _repair_ordered(x: np.ndarray, low: float, high: float, gap: float) -> np.nd
     return np.clip(y, low, high - steps[-1]) + steps
 
 
-def _solve(problem: cp.Problem, what: str) -> None:
+def _solve_qp(
+    p: np.ndarray,
+    q: np.ndarray,
+    g: np.ndarray,
+    h: np.ndarray,
+    what: str,
+    a: np.ndarray | None = None,
+    b: np.ndarray | None = None,
+) -> np.ndarray:
+    """argmin 0.5 z'Pz + q'z subject to G z <= h and A z = b (P positive definite).
+
+    Solved with Clarabel through cvxpy, then polished on its active set (:func:`_polish`).
+    """
+    n = q.size
+    a = np.zeros((0, n)) if a is None else a
+    b = np.zeros(0) if b is None else b
+    z = cp.Variable(n)
+    constraints = [g @ z <= h]
+    if a.shape[0]:
+        constraints.append(a @ z == b)
+    problem = cp.Problem(
+        cp.Minimize(0.5 * cp.quad_form(z, cp.psd_wrap(p)) + q @ z), constraints
+    )
     problem.solve(solver=_SOLVER, **_SOLVER_OPTIONS)
-    if problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+    if problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or z.value is None:
         raise RuntimeError(f"{what}: the solver returned {problem.status}")
+    return _polish(np.asarray(z.value, dtype=float), p, q, g, h, a, b)
+
+
+def _polish(
+    z: np.ndarray,
+    p: np.ndarray,
+    q: np.ndarray,
+    g: np.ndarray,
+    h: np.ndarray,
+    a: np.ndarray,
+    b: np.ndarray,
+) -> np.ndarray:
+    """The exact minimiser on the active set of an interior-point answer ``z``, if it checks out.
+
+    An interior-point method approaches a degenerate constraint (a value already on its bound, a
+    tie with zero multiplier) only at about the square root of its tolerance, ~1e-6 here. The
+    constraints that hold to within ``_ACTIVE_TOL`` are taken as equalities and the KKT system
+    is solved exactly; one with a negative multiplier is released and the system solved again.
+    The polished point is kept only if it is feasible and no worse than ``z``.
+    """
+
+    def cost(x: np.ndarray) -> float:
+        return float(0.5 * x @ p @ x + q @ x)
+
+    n, n_eq = q.size, a.shape[0]
+    active = g @ z >= h - _ACTIVE_TOL
+    for _ in range(len(h) + 1):
+        c = np.vstack([a, g[active]])
+        m = c.shape[0]
+        kkt = np.block([[p, c.T], [c, np.zeros((m, m))]])
+        rhs = np.concatenate([-q, b, h[active]])
+        sol = np.linalg.lstsq(kkt, rhs, rcond=None)[0]
+        polished, multipliers = sol[:n], sol[n + n_eq :]
+        if multipliers.size == 0 or multipliers.min() >= -_DUAL_TOL:
+            break
+        active[np.flatnonzero(active)[np.argmin(multipliers)]] = False
+    feasible = bool(
+        np.all(g @ polished <= h + _PRIMAL_TOL) and np.all(np.abs(a @ polished - b) <= _PRIMAL_TOL)
+    )
+    if feasible and cost(polished) <= cost(z) + 1e-9 * (1.0 + abs(cost(z))):
+        return polished
+    return z
 
 
 # -- 2. reading a controller file --------------------------------------------------------------
@@ -191,12 +280,12 @@ def params_from_controller_file(ctrl: ControllerFile, limits: ControllerLimits) 
       a table of the ratio form). The Z distance column is not read: the codec stops there.
     - OAFLC: the stored side, behind and axis speeds are the least-squares fit of the table,
       i.e. the mean of the rules that share each value under the mirror symmetry.
-    - gamma, the horizon and the pass bias come from the file's ``navigation``.
+    - the zone scalars (gamma, the horizon, ...) come from the file's ``navigation``, by name.
 
     Labels are matched by name, so a file that lists them in another order reads the same.
 
     Raises:
-        ValueError: a variable lacks one of the codec's labels.
+        ValueError: a variable lacks one of the codec's labels, or ``navigation`` a scalar.
     """
     tflc = _in_label_order(ctrl.tflc, (ANGLE_LABELS, DISTANCE_LABELS))
     oaflc = _in_label_order(ctrl.oaflc, (OBSTACLE_SPEED_LABELS, POSITION_LABELS, DEFLECTION_LABELS))
@@ -214,11 +303,18 @@ def params_from_controller_file(ctrl: ControllerFile, limits: ControllerLimits) 
         oaflc_position_pts=_upper_half(_circular_transitions(position_mfs, 2, 2 * np.pi)),
         oaflc_deflection_pts=_upper_half(_circular_transitions(deflection_mfs, 4, 2 * np.pi)),
         **stored,
-        gamma_m=np.asarray(float(ctrl.navigation.gamma_m)),
-        horizon_s=np.asarray(float(ctrl.navigation.horizon_s)),
-        pass_bias_rad=np.asarray(float(ctrl.navigation.pass_bias_rad)),
+        **_navigation_scalars(ctrl),
     )
     return project_params(raw, limits)
+
+
+def _navigation_scalars(ctrl: ControllerFile) -> dict[str, np.ndarray]:
+    out = {}
+    for name in _scalar_fields():
+        if not hasattr(ctrl.navigation, name):
+            raise ValueError(f"navigation.{name} is missing from the controller file")
+        out[name] = np.asarray(float(getattr(ctrl.navigation, name)))
+    return out
 
 
 def _in_label_order(system: FuzzySystem, order: Sequence[Sequence[str]]) -> FuzzySystem:
@@ -474,27 +570,29 @@ def _bounded_least_squares(
 
     Columns with no energy (consequents no point fires) are held at ``current`` exactly: the
     ridge alone would decide them, and an interior-point solver does not resolve a direction of
-    curvature ``ridge`` to the accuracy the others get. The data are first compressed by a QR
-    factorisation, so the QP has K rows whatever the length of the demonstration.
+    curvature ``ridge`` to the accuracy the others get. The data enter through their K x K Gram
+    matrix, so the QP's size does not grow with the length of the demonstration.
     """
     energy = np.einsum("ek,ek->k", design, design)  # (K,)
     if energy.max() <= 0:
         return current.copy()
     free = energy > _UNFIRED_TOL * energy.max()
-    q, r = np.linalg.qr(design)  # reduced: r (K, K)
-    scale = np.sqrt(energy[free].mean())
-    r_s, qt_s = r / scale, (q.T @ target) / scale
-    z = cp.Variable(current.shape[0])
-    constraints = [z >= low, z <= high]
-    if not free.all():
-        held = np.flatnonzero(~free)
-        constraints.append(z[held] == current[held])
-    if order is not None:
-        constraints.append(z[order[:, 1:].ravel()] >= z[order[:, :-1].ravel()])
-    objective = cp.sum_squares(r_s @ z - qt_s) + ridge * cp.sum_squares(z - current)
-    problem = cp.Problem(cp.Minimize(objective), constraints)
-    _solve(problem, "consequent fit")
-    out = np.asarray(z.value, dtype=float)
+    scale = energy[free].mean()
+    k = current.size
+    eye = np.eye(k)
+    # ||design z - target||^2 / scale + ridge ||z - current||^2 as 0.5 z'Pz + q'z + const.
+    p = 2.0 * (design.T @ design / scale + ridge * eye)
+    q = -2.0 * (design.T @ target / scale + ridge * current)
+    rows = [-eye, eye]  # z >= low, z <= high
+    bounds = [np.full(k, -low), np.full(k, high)]
+    if order is not None:  # z[order[:, j]] <= z[order[:, j + 1]]
+        lower, upper = order[:, :-1].ravel(), order[:, 1:].ravel()
+        rows.append(eye[lower] - eye[upper])
+        bounds.append(np.zeros(len(lower)))
+    held = np.flatnonzero(~free)
+    z = _solve_qp(p, q, np.vstack(rows), np.concatenate(bounds), "consequent fit",
+                  a=eye[held], b=current[held])
+    out = z.copy()
     out[~free] = current[~free]
     if order is not None:  # remove the solver's round-off from the ordering
         out[order] = np.maximum.accumulate(out[order], axis=-1)
