@@ -53,7 +53,7 @@ class NavigationParams:
     horizon_s: float = 2.0  # collision prediction time dt, Eqs. (11)-(14) [s]
     pass_bias_rad: float = 0.0873  # P_o is read this far to the left (keep right) [rad]
     obstacle_speed_max_mps: float = 0.3  # V_omax, Eq. (12) [m/s]
-    obstacle_radius_max_m: float = 0.8  # R_o: perceived radii are capped at this [m]
+    obstacle_radius_m: float = 0.8  # R_o, Eq. (10): zones assume obstacles at least this big [m]
 
 
 @dataclass(frozen=True)
@@ -80,7 +80,7 @@ class ControllerFile:
             pass_bias_rad=np.asarray(nav.pass_bias_rad),
             obstacle_speed_max_mps=nav.obstacle_speed_max_mps,
             robot_radius_m=self.robot.radius_m,
-            obstacle_radius_max_m=nav.obstacle_radius_max_m,
+            obstacle_radius_m=np.asarray(nav.obstacle_radius_m),
         )
 
     @staticmethod
@@ -105,6 +105,7 @@ class ControllerFile:
                 "gamma_m": float(params.gamma_m),
                 "horizon_s": float(params.horizon_s),
                 "pass_bias_rad": float(params.pass_bias_rad),
+                "obstacle_radius_m": float(params.obstacle_radius_m),
                 "obstacle_speed_max_mps": limits.obstacle_speed_max_mps,
             }
         )

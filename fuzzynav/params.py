@@ -51,6 +51,7 @@ class ControllerLimits:
     gamma_range_m: tuple[float, float] = (0.05, 0.2)  # safety factor gamma, Eq. (10) [m]
     horizon_range_s: tuple[float, float] = (0.5, 4.0)  # collision prediction time dt [s]
     pass_bias_range_rad: tuple[float, float] = (0.0, 0.35)  # keep-right bias of P_o [rad]
+    obstacle_radius_range_m: tuple[float, float] = (0.1, 1.0)  # R_o, Eq. (10) [m]
 
     def __post_init__(self) -> None:
         for name in (
@@ -65,7 +66,7 @@ class ControllerLimits:
                 raise ValueError(f"limits.{name} must be > 0, got {getattr(self, name)}")
         if not 0.0 <= self.min_turn_ratio < self.max_turn_ratio < 1.0:
             raise ValueError("limits need 0 <= min_turn_ratio < max_turn_ratio < 1")
-        for name in ("gamma_range_m", "horizon_range_s"):
+        for name in ("gamma_range_m", "horizon_range_s", "obstacle_radius_range_m"):
             lo, hi = getattr(self, name)
             if not 0 < lo <= hi:
                 raise ValueError(f"limits.{name} must be (low, high) with 0 < low <= high")
@@ -102,6 +103,7 @@ class ControllerParams:
     gamma_m: np.ndarray  # (P?,) safety factor [m]
     horizon_s: np.ndarray  # (P?,) collision prediction time dt [s]
     pass_bias_rad: np.ndarray  # (P?,) an obstacle dead ahead is avoided as if this far left [rad]
+    obstacle_radius_m: np.ndarray  # (P?,) R_o of Eq. (10): the least radius zones assume [m]
 
     @property
     def batch_shape(self) -> tuple[int, ...]:
@@ -324,6 +326,9 @@ class ParamCodec:
             _box_block("gamma_m", ["zone.gamma_m"], (), *lim.gamma_range_m),
             _box_block("horizon_s", ["zone.horizon_s"], (), *lim.horizon_range_s),
             _box_block("pass_bias_rad", ["zone.pass_bias_rad"], (), *lim.pass_bias_range_rad),
+            _box_block(
+                "obstacle_radius_m", ["zone.obstacle_radius_m"], (), *lim.obstacle_radius_range_m
+            ),
         ]
         self._blocks = blocks
         self.names: tuple[str, ...] = tuple(n for b in blocks for n in b.names)

@@ -38,8 +38,9 @@ def episode_metrics(result: RolloutResult) -> dict[str, np.ndarray]:
     left to the goal: (driven + remaining) / route, so stopping short never looks cheap.
     """
     m = result.metrics
-    route = np.where(m.path_ratio > 0, m.path_length_m / np.where(m.path_ratio > 0, m.path_ratio,
-                                                                    1.0), np.nan)
+    route = np.where(
+        m.path_ratio > 0, m.path_length_m / np.where(m.path_ratio > 0, m.path_ratio, 1.0), np.nan
+    )
     driven = m.path_length_m + np.where(m.arrived, 0.0, m.goal_error_m)
     adjusted = np.where(np.isfinite(route) & (route > 0), driven / route, m.path_ratio)
     return {
@@ -56,8 +57,9 @@ def episode_metrics(result: RolloutResult) -> dict[str, np.ndarray]:
 
 
 def _rows(params: ControllerParams, index: np.ndarray) -> ControllerParams:
-    return ControllerParams(**{f.name: np.asarray(getattr(params, f.name))[index]
-                               for f in fields(ControllerParams)})
+    return ControllerParams(
+        **{f.name: np.asarray(getattr(params, f.name))[index] for f in fields(ControllerParams)}
+    )
 
 
 @dataclass(frozen=True)
@@ -68,15 +70,14 @@ class SimulationEpisodes:
     scenario_params: Any  # its Params
     rollout_config: RolloutConfig  # robot, lidar, perception, time limit, noise
     limits: ControllerLimits  # the codec's feasible set
-    obstacle_radius_max_m: float = 0.8  # R_o cap of the zones [m]
 
     def navigator(self, X: np.ndarray, repeats: int) -> FuzzyNavigator:
         """Candidates ``X`` (p, D), each repeated for ``repeats`` consecutive episodes."""
         params = ParamCodec(self.limits).decode(np.atleast_2d(X))
         rows = np.repeat(np.arange(params.batch_shape[0]), repeats)
-        return FuzzyNavigator.from_params(_rows(params, rows), self.limits,
-                                          self.rollout_config.robot.radius_m,
-                                          self.obstacle_radius_max_m)
+        return FuzzyNavigator.from_params(
+            _rows(params, rows), self.limits, self.rollout_config.robot.radius_m
+        )
 
     def run(self, X: np.ndarray, seeds: np.ndarray, record: bool = False) -> RolloutResult:
         """The rollout of every candidate on every scenario, candidate index outer."""

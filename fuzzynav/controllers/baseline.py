@@ -64,4 +64,5 @@ def paper_baseline() -> ControllerParams:
         # An obstacle dead ahead is treated as 5 deg to the left, so the robot keeps right
         # (a mirror-symmetric rule table alone would drive straight at it).
         pass_bias_rad=np.array(np.radians(5.0)),
+        obstacle_radius_m=np.array(0.8),  # the paper's R_o [m]
     )

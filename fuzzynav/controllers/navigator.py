@@ -61,14 +61,13 @@ class FuzzyNavigator:
     )  # (B?,) P_o is read this far to the left: dead ahead, keep right [rad]
     obstacle_speed_max_mps: float = 0.3  # V_omax, Eq. (12) [m/s]
     robot_radius_m: float = 0.2  # R_p [m]
-    obstacle_radius_max_m: float = 0.8  # R_o: perceived radii are capped at this [m]
+    obstacle_radius_m: np.ndarray = 0.8  # (B?,) R_o, Eq. (10): zones assume at least this [m]
 
     @staticmethod
     def from_params(
         params: ControllerParams,
         limits: ControllerLimits,
         robot_radius_m: float = 0.2,
-        obstacle_radius_max_m: float = 0.8,
     ) -> FuzzyNavigator:
         """The navigator of decoded parameters (a batch of them if they carry a P axis)."""
         return FuzzyNavigator(
@@ -79,7 +78,7 @@ class FuzzyNavigator:
             pass_bias_rad=np.asarray(params.pass_bias_rad, dtype=float),
             obstacle_speed_max_mps=limits.obstacle_speed_max_mps,
             robot_radius_m=robot_radius_m,
-            obstacle_radius_max_m=obstacle_radius_max_m,
+            obstacle_radius_m=np.asarray(params.obstacle_radius_m, dtype=float),
         )
 
     def step(
@@ -103,7 +102,8 @@ class FuzzyNavigator:
         horizon = np.asarray(self.horizon_s, dtype=float)
         if gamma.ndim:
             gamma, horizon = gamma[:, None], horizon[:, None]  # (B, 1)
-        radius = np.minimum(obstacles.radius_m, self.obstacle_radius_max_m)  # (B, K)
+        r_o = np.asarray(self.obstacle_radius_m, dtype=float)
+        radius = np.maximum(obstacles.radius_m, r_o[:, None] if r_o.ndim else r_o)  # (B, K)
         obstacle_speed = np.hypot(obstacles.velocity_xy[..., 0], obstacles.velocity_xy[..., 1])
         v_omax = self.obstacle_speed_max_mps
         heading = pose[:, None, 2]  # (B, 1)
