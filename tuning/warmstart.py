@@ -214,9 +214,7 @@ def _solve_qp(
     constraints = [g @ z <= h]
     if a.shape[0]:
         constraints.append(a @ z == b)
-    problem = cp.Problem(
-        cp.Minimize(0.5 * cp.quad_form(z, cp.psd_wrap(p)) + q @ z), constraints
-    )
+    problem = cp.Problem(cp.Minimize(0.5 * cp.quad_form(z, cp.psd_wrap(p)) + q @ z), constraints)
     problem.solve(solver=_SOLVER, **_SOLVER_OPTIONS)
     if problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or z.value is None:
         raise RuntimeError(f"{what}: the solver returned {problem.status}")
@@ -457,18 +455,30 @@ def fit_consequents(
         wn, fired = _normalised_strengths(build_tflc(params, limits), x)
         y = y[fired]
         order = np.arange(24).reshape(4, 6)  # outer speeds: rows of distance labels
-        params = _fit_fields(params, tflc_rule_table, ("tflc_outer_speed",), wn, y, 0.0, v,
-                             ridge, order)
+        params = _fit_fields(
+            params, tflc_rule_table, ("tflc_outer_speed",), wn, y, 0.0, v, ridge, order
+        )
         for _ in range(ratio_rounds):
-            params = _fit_fields(params, tflc_rule_table, ("tflc_turn_ratio",), wn, y,
-                                 limits.min_turn_ratio, limits.max_turn_ratio, ridge, None)
-            params = _fit_fields(params, tflc_rule_table, ("tflc_outer_speed",), wn, y, 0.0, v,
-                                 ridge, order)
+            params = _fit_fields(
+                params,
+                tflc_rule_table,
+                ("tflc_turn_ratio",),
+                wn,
+                y,
+                limits.min_turn_ratio,
+                limits.max_turn_ratio,
+                ridge,
+                None,
+            )
+            params = _fit_fields(
+                params, tflc_rule_table, ("tflc_outer_speed",), wn, y, 0.0, v, ridge, order
+            )
     if oaflc_inputs is not None or oaflc_wheels is not None:
         x, y = _demonstration("oaflc", oaflc_inputs, oaflc_wheels, 3)
         wn, fired = _normalised_strengths(build_oaflc(params, limits), x)
-        params = _fit_fields(params, oaflc_rule_table, _OAFLC_FIELDS, wn, y[fired], 0.0, v,
-                             ridge, None)
+        params = _fit_fields(
+            params, oaflc_rule_table, _OAFLC_FIELDS, wn, y[fired], 0.0, v, ridge, None
+        )
     return params
 
 
@@ -590,8 +600,15 @@ def _bounded_least_squares(
         rows.append(eye[lower] - eye[upper])
         bounds.append(np.zeros(len(lower)))
     held = np.flatnonzero(~free)
-    z = _solve_qp(p, q, np.vstack(rows), np.concatenate(bounds), "consequent fit",
-                  a=eye[held], b=current[held])
+    z = _solve_qp(
+        p,
+        q,
+        np.vstack(rows),
+        np.concatenate(bounds),
+        "consequent fit",
+        a=eye[held],
+        b=current[held],
+    )
     out = z.copy()
     out[~free] = current[~free]
     if order is not None:  # remove the solver's round-off from the ordering

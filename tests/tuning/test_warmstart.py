@@ -37,8 +37,9 @@ def _random_params(seed: int) -> ControllerParams:
 
 def _assert_params_close(a: ControllerParams, b: ControllerParams, atol: float) -> None:
     for f in fields(a):
-        np.testing.assert_allclose(getattr(a, f.name), getattr(b, f.name), atol=atol,
-                                   rtol=0, err_msg=f.name)
+        np.testing.assert_allclose(
+            getattr(a, f.name), getattr(b, f.name), atol=atol, rtol=0, err_msg=f.name
+        )
 
 
 def _pav_projection(x: np.ndarray, low: float, high: float, gap: float) -> np.ndarray:
@@ -163,7 +164,9 @@ def test_projection_agrees_with_pool_adjacent_violators_on_random_rows() -> None
         out = _project_field(noisy, b).reshape(-1, x.shape[-1])
         for row_in, row_out in zip(noisy.reshape(-1, x.shape[-1]), out, strict=True):
             np.testing.assert_allclose(
-                row_out, _pav_projection(row_in, b.low, b.high, b.gap), atol=1e-7,
+                row_out,
+                _pav_projection(row_in, b.low, b.high, b.gap),
+                atol=1e-7,
                 err_msg=b.field,
             )
 
@@ -173,9 +176,11 @@ def test_a_projected_controller_encodes_and_decodes_to_itself() -> None:
     params = _random_params(4)
     noisy = replace(
         params,
-        **{f.name: np.asarray(getattr(params, f.name))
-           + rng.normal(scale=0.5, size=np.shape(getattr(params, f.name)))
-           for f in fields(params)},
+        **{
+            f.name: np.asarray(getattr(params, f.name))
+            + rng.normal(scale=0.5, size=np.shape(getattr(params, f.name)))
+            for f in fields(params)
+        },
     )
     out = project_params(noisy, LIMITS)
     u = CODEC.encode(out)
@@ -291,8 +296,11 @@ def test_a_fit_recovers_the_consequents_that_made_the_demonstration() -> None:
 def test_alternating_with_the_ratio_fit_recovers_the_turn_ratios_too() -> None:
     rng = np.random.default_rng(9)
     start = paper_baseline()
-    truth = replace(start, tflc_outer_speed=_random_params(9).tflc_outer_speed,
-                    tflc_turn_ratio=np.array([0.6, 0.3, 0.4]))
+    truth = replace(
+        start,
+        tflc_outer_speed=_random_params(9).tflc_outer_speed,
+        tflc_turn_ratio=np.array([0.6, 0.3, 0.4]),
+    )
     xt = _tflc_inputs(rng, 400)
     yt = evaluate(build_tflc(truth, LIMITS), xt)
     held = fit_consequents(start, LIMITS, xt, yt)
@@ -309,9 +317,7 @@ def test_a_fit_keeps_to_the_bounds_when_asked_for_impossible_speeds(
     rng = np.random.default_rng(10)
     start = paper_baseline()
     xt, xo = _tflc_inputs(rng, 200), _oaflc_inputs(rng, 200)
-    fit = fit_consequents(
-        start, LIMITS, xt, np.full((200, 2), asked), xo, np.full((200, 2), asked)
-    )
+    fit = fit_consequents(start, LIMITS, xt, np.full((200, 2), asked), xo, np.full((200, 2), asked))
     np.testing.assert_allclose(fit.tflc_outer_speed, expect, atol=1e-7)
     for name in CONSEQUENTS[2:]:
         np.testing.assert_allclose(getattr(fit, name), expect, atol=1e-7, err_msg=name)
@@ -355,7 +361,6 @@ def test_a_fit_refuses_malformed_demonstrations() -> None:
     with pytest.raises(ValueError, match=r"tflc_inputs must have shape \(E, 2\)"):
         fit_consequents(start, LIMITS, np.zeros((3, 3)), np.zeros((3, 2)))
     with pytest.raises(ValueError, match=r"oaflc_wheels must have shape \(3, 2\)"):
-        fit_consequents(start, LIMITS, oaflc_inputs=np.zeros((3, 3)),
-                        oaflc_wheels=np.zeros((4, 2)))
+        fit_consequents(start, LIMITS, oaflc_inputs=np.zeros((3, 3)), oaflc_wheels=np.zeros((4, 2)))
     with pytest.raises(ValueError, match="NaN or infinite"):
         fit_consequents(start, LIMITS, np.full((3, 2), np.nan), np.zeros((3, 2)))
