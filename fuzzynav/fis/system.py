@@ -136,8 +136,34 @@ class FuzzySystem:
                         f"{self.name}.{o.name}.mfs must have shape ({len(o.labels)}, 4)"
                         " in centroid mode"
                     )
+        self._check_consequents(grid)
         if self.fallback and len(self.fallback) != len(self.outputs):
             raise ValueError(f"{self.name}.fallback needs one value per output")
+
+    def _check_consequents(self, grid: tuple[int, ...]) -> None:
+        """Finite crisp consequents, or (centroid mode) integer indices of the output's labels."""
+        table = np.asarray(self.consequents, dtype=float)
+        if self.defuzzifier == "centroid":
+            n_labels = np.array([len(o.labels) for o in self.outputs], dtype=float)
+            n_labels = n_labels.reshape(-1, *(1,) * (len(grid) - 1))  # (O, 1, ..., 1)
+            with np.errstate(invalid="ignore"):
+                bad = ~((table == np.round(table)) & (table >= 0) & (table < n_labels))
+            what = "must be the index of one of its output's labels"
+        else:
+            bad = ~np.isfinite(table)
+            what = "must be finite"
+        if bad.any():
+            index = tuple(int(i) for i in np.argwhere(bad)[0])
+            raise ValueError(
+                f"{self.name}: the consequent of rule {self._rule_name(index)} {what}, "
+                f"got {table[index]}"
+            )
+
+    def _rule_name(self, index: tuple[int, ...]) -> str:
+        """``LV: error_angle=N & distance=Z`` for a consequent index (B?, O, M_1, ..., M_n)."""
+        index = index[len(index) - len(self.inputs) - 1 :]
+        words = [f"{v.name}={v.labels[i]}" for v, i in zip(self.inputs, index[1:], strict=True)]
+        return f"{self.outputs[index[0]].name}: " + " & ".join(words)
 
     @property
     def n_rules(self) -> int:
