@@ -18,14 +18,14 @@ def paper_baseline() -> ControllerParams:
     """The hand-designed controller, for wheel speeds up to 0.6 m/s."""
     deg = np.radians
     # S, M of V_o x theta_o 45, 90, 135, 180, 225, 270, 315, 360 x (LV, RV) for an obstacle on
-    # the left. A static obstacle on the left: veer right (left wheel faster), moderately.
-    static_left = [(0.35, 0.15)] * 8
+    # the left. A static obstacle on the left: veer right firmly, still moving on.
+    static_left = [(0.35, 0.05)] * 8
     moving_left = [
         (0.40, 0.30),  # 45: moving away to the left, off our path: keep going, edge right
         (0.40, 0.30),  # 90: crossing away to the left: keep going, edge right
-        (0.40, 0.20),  # 135: coming toward us and away left: veer right
-        (0.40, 0.15),  # 180: head-on on our left: veer right firmly
-        (0.25, 0.10),  # 225: coming toward us and across our path: veer right and slow down
+        (0.45, 0.05),  # 135: coming toward us and away left: turn right hard
+        (0.45, 0.00),  # 180: head-on on our left: turn right on the right wheel
+        (0.40, 0.00),  # 225: coming toward us and across our path: turn right hard
         (0.05, 0.05),  # 270: crossing into our path from the left: yield, let it pass
         (0.15, 0.15),  # 315: moving ahead and across: slow down, straight
         (0.35, 0.30),  # 360: moving our way on our left: keep pace, edge right
@@ -48,8 +48,9 @@ def paper_baseline() -> ControllerParams:
         ),
         # Inner/outer wheel ratio for NPZ, SP, P: gentle, firm, pivot on the inner wheel.
         tflc_turn_ratio=np.array([0.7, 0.35, 0.0]),
-        # V_o: static below 3 cm/s, moving above 8 cm/s.
-        oaflc_speed_pts=np.array([0.03, 0.08]),
+        # V_o: static below 6 cm/s, moving above 14 cm/s (perceived speeds of static things
+        # jitter by a few cm/s).
+        oaflc_speed_pts=np.array([0.06, 0.14]),
         # P_o: ahead is +-10 deg between R and L; L gives way to B between 120 and 150 deg.
         oaflc_position_pts=deg([10.0, 120.0, 150.0]),
         # theta_o: labels centred on their names, transitions 15 deg either side of the midpoints.
