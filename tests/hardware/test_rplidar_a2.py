@@ -197,3 +197,20 @@ def test_unhealthy_lidar_is_refused() -> None:
 def test_missing_port() -> None:
     with pytest.raises(LidarError):
         RPLidarA2("/dev/no-such-lidar")
+
+
+def test_missing_rplidar_package_is_a_clear_error(monkeypatch) -> None:
+    monkeypatch.setitem(__import__("sys").modules, "rplidar", None)
+    with pytest.raises(ImportError, match=r"fuzzynav\[hardware\]"):
+        RPLidarA2("/dev/ttyUSB0")
+
+
+def test_hardware_package_imports_no_driver_or_plotting() -> None:
+    import subprocess
+    import sys
+
+    code = ("import sys, fuzzynav.hardware\n"
+            "print(','.join(m for m in ('serial', 'rplidar', 'matplotlib', 'fuzzynav.sim')"
+            " if m in sys.modules))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == ""
