@@ -80,7 +80,11 @@ def run(args: argparse.Namespace) -> int:
     if not args.time_scale > 0:
         print("error: --time-scale must be > 0", file=sys.stderr)
         return 2
-    controller = Controller.load(args.controller)
+    try:
+        controller = Controller.load(args.controller)
+    except (OSError, ValueError) as err:  # ControllerFileError is a ValueError naming the field
+        print(f"error: cannot load {args.controller}: {err}", file=sys.stderr)
+        return 2
     scale = float(args.time_scale)
     clock: Callable[[], float] = time.monotonic if scale == 1.0 else \
         (lambda: scale * time.monotonic())

@@ -117,7 +117,23 @@ def scan_summary(scan: Scan) -> dict[str, Any]:
 
 
 class DriveLog:
-    """JSON-lines log of one drive, flushed line by line so a crash leaves it readable."""
+    """JSON-lines log of one drive, flushed line by line so a crash leaves it readable.
+
+    Records, one per line, told apart by ``event``:
+
+    - ``start`` (first): ``format`` (``fuzzynav-drive-log/1``), ``wall_time``, ``waypoints``
+      (W, 2) [m], ``start_pose`` [m, m, rad], ``config`` (:class:`DriveConfig`), ``robot``
+      (the controller's RobotParams) and the caller's extras (controller file, ports).
+    - ``step`` (one per controller step): ``step``, ``t`` (scan time [s]), ``latency_ms`` (scan
+      arrival to command sent), ``skipped_scans`` (older scans dropped because the loop fell
+      behind), ``scan`` (:func:`scan_summary`), ``ticks`` (left, right since the start),
+      ``pose`` (the controller's estimate, or null), ``mode``, ``arrived``, the commanded
+      ``v_left``, ``v_right``, ``v`` [m/s], ``omega`` [rad/s], and ``applied`` (what the board
+      accepted after its clamp) [m/s].
+    - ``stop`` (last): ``reason`` (arrived, time_limit, watchdog, lidar_error, motor_error,
+      exception, interrupted, terminated), ``error``, ``stop_error`` (if even STOP failed),
+      ``steps``, ``t``, ``pose``.
+    """
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)

@@ -227,3 +227,12 @@ def test_cli_drive_exit_code_on_watchdog(rig: Rig, double_runtime, tmp_path, cap
     assert code == 1
     assert "no lidar scan" in capsys.readouterr().err
     assert rig.robot.command == (0.0, 0.0)
+
+
+def test_cli_drive_refuses_a_bad_controller_file(tmp_path, capsys) -> None:
+    bad = tmp_path / "bad.json"
+    bad.write_text("{}")
+    code = main(["drive", str(bad), "--lidar", "/dev/null", "--motors", "/dev/null",
+                 "--goal", "1,1"])
+    assert code == 2
+    assert "cannot load" in capsys.readouterr().err

@@ -152,3 +152,14 @@ def test_closed_port_is_a_link_error(board) -> None:
 def test_open_missing_port() -> None:
     with pytest.raises(MotorLinkError):
         MotorBoard.open(os.path.join("/dev", "no-such-motor-board"))
+
+
+def test_overlong_line_is_one_frame_error(board) -> None:
+    import serial
+
+    emu, host = board
+    with serial.Serial(emu.port, 115200, timeout=1.0) as link:
+        link.write(b"$SPD," + b"1" * 100 + b"*00\n")
+        assert decode_frame(link.readline()) == ["ERR", "FRAME"]
+        link.write(encode_frame(["PING"]))
+        assert decode_frame(link.readline())[0] == "PONG"  # the board resynchronised
