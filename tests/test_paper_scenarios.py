@@ -54,15 +54,14 @@ def test_a_no_obstacle_reaches_the_goal_through_the_intermediate_target(seed):
 
 
 @pytest.mark.parametrize("seed", [0, 1])
-def test_b_first_obstacle_in_safe_zone_only_second_in_both_and_avoided(seed):
+def test_b_first_obstacle_leaves_the_path_alone_second_is_avoided(seed):
     world, rec, result = _drive("paper_b", seed)
     params = get_scenario("paper_b").params_type()
     first, second = params.first_xy, params.second_xy
-    first_safe = first_avoid = second_avoid = 0  # steps with the obstacle in the zone
+    first_avoid = second_avoid = 0  # steps with the obstacle in the avoiding zone
     for obs, out in rec.steps:
         near_first = _slots_near(obs, first, 0.4)
         near_second = _slots_near(obs, second, 0.4)
-        first_safe += int((out.in_safe_zone[0] & near_first).any())
         first_avoid += int((out.in_avoiding_zone[0] & near_first).any())
         second_avoid += int((out.in_avoiding_zone[0] & near_second).any())
         if out.mode[0] == MODE_OAFLC:  # whatever engages OAFLC is the second obstacle
@@ -72,7 +71,6 @@ def test_b_first_obstacle_in_safe_zone_only_second_in_both_and_avoided(seed):
     # caught inside it; tests/sim/test_scenarios.py checks the zone facts at the paper's
     # nominal speed. What the paper describes holds either way: it never enters the avoiding
     # zone, so it never changes the path.
-    assert first_safe >= 0
     assert first_avoid == 0, "the first obstacle entered the avoiding zone"
     assert second_avoid > 0, "the second obstacle never entered the avoiding zone"
     m = result.metrics
