@@ -84,7 +84,16 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--study")
     parser.add_argument("--seed", type=int)
     parser.add_argument("--out")
+    parser.add_argument("--barrier", help="write DIR/ready-<pid>, then wait for DIR/go")
     args = parser.parse_args(argv)
+    if args.barrier:
+        import os
+        from pathlib import Path
+
+        barrier = Path(args.barrier)
+        (barrier / f"ready-{os.getpid()}").touch()
+        while not (barrier / "go").exists():
+            time.sleep(0.01)
     overrides: dict[str, object] = {}
     if args.storage:
         overrides.update({"storage.url": args.storage, "storage.study": args.study})

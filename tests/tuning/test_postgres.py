@@ -101,14 +101,20 @@ def test_two_workers_share_one_study(tmp_path: Path, postgres_url: str, subproce
     config.write_text(yaml.safe_dump(base_data(tmp_path, search={"generations": 6,
                                                                  "population": 5})))
     budget = 1 + 6 * 5
+    barrier = tmp_path / "barrier"
+    barrier.mkdir()
     workers = [
-        subprocess.Popen([sys.executable, str(SPHERE), str(config), "--delay", "0.05",
+        subprocess.Popen([sys.executable, str(SPHERE), str(config), "--delay", "0.2",
                           "--storage", postgres_url, "--study", "shared", "--seed", str(seed),
-                          "--out", str(tmp_path / f"worker{seed}")],
+                          "--out", str(tmp_path / f"worker{seed}"), "--barrier", str(barrier)],
                          env=subprocess_env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
         for seed in (1, 2)
     ]
     start = time.monotonic()
+    while len(list(barrier.glob("ready-*"))) < 2:  # both imported: start them together
+        assert time.monotonic() - start < 120 and all(p.poll() is None for p in workers)
+        time.sleep(0.02)
+    (barrier / "go").touch()
     for proc in workers:
         assert proc.wait(timeout=180) == 0, proc.stderr.read().decode()
     study = optuna.load_study(study_name="shared", storage=postgres_url)
@@ -116,8 +122,9 @@ def test_two_workers_share_one_study(tmp_path: Path, postgres_url: str, subproce
     numbers = sorted(t.number for t in trials)
     assert numbers == list(range(len(trials))), "lost or duplicated trial numbers"
     assert all(t.state == TrialState.COMPLETE for t in trials)
-    # the budget is shared: met, overshot by at most one partial population per extra worker
-    assert budget <= len(trials) < budget + 5
+    # the budget is shared: met, and overshot by at most one population per extra worker (two
+    # workers that check the count at once both ask for what is left)
+    assert budget <= len(trials) <= budget + 5
     owners = {t.user_attrs["worker"] for t in trials}
     assert len(owners) == 2, f"both workers should have evaluated trials: {owners}"
     seeds_by_owner: dict[str, set[int]] = {}
