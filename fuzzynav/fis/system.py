@@ -282,9 +282,20 @@ def _weighted_average(system: FuzzySystem, w: np.ndarray) -> np.ndarray:
 
 
 def _normalise(system: FuzzySystem, num: np.ndarray, total: np.ndarray) -> np.ndarray:
-    """(B, O) numerators over (B,) total strengths; the fallback where nothing fired."""
+    """(B, O) numerators over (B,) total strengths; the fallback where nothing fired.
+
+    A weighted average lies within its consequents' range; rounding can put it an ulp outside
+    (0.6 + 2e-16 when every consequent is 0.6), so it is clipped back to that range.
+    """
     fired = total > system.eps
     out = num / np.where(fired, total, 1.0)[:, None]
+    c = np.asarray(system.consequents, dtype=float)
+    c = (
+        c.reshape(len(system.outputs), -1)
+        if c.ndim == len(system.inputs) + 1
+        else c.reshape(c.shape[0], len(system.outputs), -1)
+    )  # (O, N) or (B, O, N)
+    np.clip(out, c.min(axis=-1), c.max(axis=-1), out=out)
     return np.where(fired[:, None], out, system.fallback_values())
 
 
