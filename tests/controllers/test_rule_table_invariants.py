@@ -325,6 +325,54 @@ def test_never_slower_farther_away_with_the_product_and(
     assert (far >= near - TOL).all()
 
 
+def test_never_slower_farther_away_needs_the_product_and() -> None:
+    """The same paper-baseline rule table under the min AND does slow down farther away
+    somewhere: the property above is one of the product AND, which is why the controllers
+    use it."""
+    base = _tflc(BASELINE_U)
+    with_min = FuzzySystem(
+        base.name,
+        base.inputs,
+        base.outputs,
+        base.consequents,
+        and_operator="min",
+        fallback=base.fallback,
+    )
+    e, d = np.meshgrid(np.linspace(-np.pi, np.pi, 181), np.linspace(0, D_MAX, 301), indexing="ij")
+    x = np.stack([e.ravel(), d.ravel()], axis=1)
+    steps_min = np.diff(evaluate(with_min, x).reshape(181, 301, 2), axis=1)
+    steps_product = np.diff(evaluate(base, x).reshape(181, 301, 2), axis=1)
+    assert steps_min.min() < -1e-3
+    assert steps_product.min() >= -TOL
+
+
+@SETTINGS
+@given(seed=st.integers(0, 2**32 - 1))
+def test_invariants_hold_for_a_batched_population_in_one_call(seed: int) -> None:
+    """A population (one candidate controller per input row, as the tuner evaluates it):
+    mirror symmetry, the wheel limits and row-by-row equality."""
+    rng = np.random.default_rng(seed)
+    p = 16
+    u = rng.uniform(size=(p, CODEC.dim))
+    u[0], u[1], u[2] = 0.0, 1.0, BASELINE_U
+    params = CODEC.decode(u)
+    tflc, oaflc = build_tflc(params, LIMITS), build_oaflc(params, LIMITS)
+    e, d = rng.uniform(-np.pi, np.pi, p), rng.uniform(-1, D_MAX + 1, p)
+    out = evaluate(tflc, np.stack([e, d], axis=1))
+    np.testing.assert_allclose(evaluate(tflc, np.stack([-e, d], axis=1)), _swap(out), atol=TOL)
+    xo = np.stack([rng.uniform(0, VO_MAX, p), rng.uniform(-4, 4, p), rng.uniform(-4, 4, p)], 1)
+    out_o = evaluate(oaflc, xo)
+    mirrored = xo * np.array([1.0, -1.0, -1.0])
+    np.testing.assert_allclose(evaluate(oaflc, mirrored), _swap(out_o), atol=TOL)
+    for o in (out, out_o):
+        assert np.isfinite(o).all() and (o >= 0).all() and (o <= V_MAX).all()
+    for i in (0, 1, 2, 7):
+        alone = build_tflc(params.row(i), LIMITS)
+        np.testing.assert_allclose(
+            evaluate(alone, np.stack([e, d], 1)[i : i + 1])[0], out[i], atol=TOL
+        )
+
+
 # -- completeness and consistency ----------------------------------------------------------------
 
 
