@@ -145,3 +145,13 @@ def test_every_shipped_config_loads(path: Path) -> None:
     config = load_config(path)
     assert config.name == path.stem
     assert config.scenarios.train.count % len(config.scenarios.generators) == 0
+
+
+def test_configs_load_without_the_heavy_dependencies() -> None:
+    import subprocess
+    import sys
+
+    code = ("import sys, tuning, tuning.config, tuning.objective\n"
+            "heavy = {'optuna', 'joblib', 'matplotlib', 'cvxpy'} & set(sys.modules)\n"
+            "assert not heavy, heavy\n")
+    subprocess.run([sys.executable, "-c", code], check=True)
