@@ -1,7 +1,9 @@
 """Closed-loop simulator benchmark: robot-steps/s for 1..4096 episodes, the per-episode loop
-reference, and memory at 4096 episodes. One core: thread pools are pinned to one thread.
+reference, and memory at 4096 episodes, numpy and numba side by side. One core: thread pools
+are pinned to one thread.
 
-    python scripts/bench_sim.py [--steps 20] [--beams 400] [--moving 10] [--json out.json]
+    python scripts/bench_sim.py [--steps 20] [--beams 400] [--moving 10] [--backends numpy,numba]
+                                [--json out.json]
 """
 
 from __future__ import annotations
@@ -27,29 +29,40 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--moving", type=int, default=10, help="moving obstacles per episode")
     parser.add_argument("--loop-episodes", type=int, default=8)
     parser.add_argument("--memory-batch", type=int, default=4096, help="0 to skip")
+    parser.add_argument("--backends", default="",
+                        help="comma-separated, e.g. numpy,numba (default: numpy, and numba if "
+                             "installed)")
     parser.add_argument("--json", help="also write the results here")
     args = parser.parse_args(argv)
     out = bench_closed_loop(
         batch_sizes=[int(b) for b in args.batches.split(",")], n_steps=args.steps,
         n_beams=args.beams, n_moving=args.moving, loop_episodes=args.loop_episodes,
         memory_batch=args.memory_batch or None,
+        backends=args.backends.split(",") if args.backends else None,
     )
+    res = out["backends"]
+    names = list(res)
     print(f"{args.beams} beams, {args.moving} moving obstacles, "
-          f"{out['n_wall_segments']} wall segments; go-to-target stand-in policy")
-    print(f"{'batch':>6} {'steps':>6} {'seconds':>9} {'robot-steps/s':>14}")
-    for r in out["rows"]:
-        rate = r["robot_steps_per_s"]
-        print(f"{r['batch']:>6} {r['steps']:>6} {r['seconds']:>9.3f} {rate:>14,.0f}")
-    lr = out["loop_reference"]
-    print(f"loop reference (B=1 per episode, {lr['episodes']} episodes): "
-          f"{lr['robot_steps_per_s']:,.0f} robot-steps/s")
-    print(f"best batch {out['best']['batch']}: {out['best']['robot_steps_per_s']:,.0f} "
-          f"robot-steps/s, {out['best']['robot_steps_per_s'] / lr['robot_steps_per_s']:.1f}x "
-          "the loop")
-    if out["memory"]:
-        m = out["memory"]
-        print(f"memory at {m['batch']} episodes: traced peak {m['traced_peak_mib']:.0f} MiB, "
-              f"max RSS {m['max_rss_mib']:.0f} MiB")
+          f"{out['n_wall_segments']} wall segments; go-to-target stand-in policy; one core")
+    print(f"{'batch':>6} " + " ".join(f"{n + ' steps/s':>16}" for n in names))
+    for i, row in enumerate(res[names[0]]["rows"]):
+        rates = " ".join(f"{res[n]['rows'][i]['robot_steps_per_s']:>16,.0f}" for n in names)
+        print(f"{row['batch']:>6} {rates}")
+    print(f"{'loop':>6} " + " ".join(
+        f"{res[n]['loop_reference']['robot_steps_per_s']:>16,.0f}" for n in names)
+        + f"   (B=1 per episode, {args.loop_episodes} episodes)")
+    for n in names:
+        best, loop = res[n]["best"], res[n]["loop_reference"]["robot_steps_per_s"]
+        line = (f"{n}: best batch {best['batch']}: {best['robot_steps_per_s']:,.0f} "
+                f"robot-steps/s, {best['robot_steps_per_s'] / loop:.1f}x its loop")
+        if n != names[0]:
+            ref = res[names[0]]["best"]["robot_steps_per_s"]
+            line += f", {best['robot_steps_per_s'] / ref:.1f}x {names[0]}'s best"
+        if res[n]["memory"]:
+            m = res[n]["memory"]
+            line += (f"; at {m['batch']} episodes traced peak {m['traced_peak_mib']:.0f} MiB,"
+                     f" max RSS so far {m['max_rss_mib']:.0f} MiB")
+        print(line)
     if args.json:
         with open(args.json, "w") as f:
             json.dump(out, f, indent=2)

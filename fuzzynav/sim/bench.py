@@ -6,7 +6,8 @@ kinematics, encoders, dead-reckoning, obstacle motion, contact check and metrics
 the warehouse generator with ``n_moving`` people and forklifts and no pallets. The policy comes
 from ``policy_factory(batch) -> Policy`` so that the fuzzy navigator can be plugged in; the
 default is the go-to-target stand-in. Call with OMP/OPENBLAS threads set to 1 for one-core
-numbers (``scripts/bench_sim.py`` does).
+numbers (``scripts/bench_sim.py`` does). Each backend (numpy, the reference, and numba when
+installed) is measured in the same run, with its own loop reference.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from fuzzynav.robot import LidarParams
+from fuzzynav.sim.backend import numba_available
 from fuzzynav.sim.perception import PerceptionParams
 from fuzzynav.sim.policies import go_to_target_policy
 from fuzzynav.sim.rollout import Policy, RolloutConfig, init_state, step
@@ -55,25 +57,41 @@ def bench_closed_loop(
     loop_episodes: int = 8,
     memory_batch: int | None = 4096,
     seed: int = 0,
+    backends: Sequence[str] | None = None,
 ) -> dict:
-    """Measure robot-steps/s per batch size, the per-episode loop reference, and memory.
+    """Measure robot-steps/s per batch size, the per-episode loop reference, and memory, for
+    each backend (``fuzzynav.sim.backend``) in the same run.
 
-    Returns a JSON-ready dict: ``rows`` (one per batch size: batch, seconds, robot_steps_per_s),
-    ``loop_reference`` (the same code run episode by episode with B = 1), ``memory`` (peak
-    traced numpy/Python allocation and the process's max RSS during a ``memory_batch`` run),
-    and the settings.
+    Returns a JSON-ready dict with the settings and ``backends``: one entry per backend, with
+    ``rows`` (one per batch size: batch, steps, seconds, robot_steps_per_s),
+    ``loop_reference`` (the same code run episode by episode with B = 1), ``best`` and
+    ``memory`` (peak traced numpy/Python allocation during a ``memory_batch`` run, and the
+    process's max RSS so far). ``backends`` defaults to numpy, plus numba when installed.
     """
+    if backends is None:
+        backends = ("numpy", "numba") if numba_available() else ("numpy",)
     policy_factory = policy_factory or (lambda batch: go_to_target_policy())
-    # Collisions and arrivals must not shrink the work: count contacts, never stop.
-    config = RolloutConfig(lidar=LidarParams(n_beams=n_beams),
-                           perception=PerceptionParams(n_slots=10), end_on_collision=False,
-                           max_time_s=1e6)
     largest = max(list(batch_sizes) + [memory_batch or 0, loop_episodes])
     world_all = bench_world(largest, n_moving, seed)
+    results = {}
+    for backend in backends:
+        # Collisions and arrivals must not shrink the work: count contacts, never stop.
+        config = RolloutConfig(lidar=LidarParams(n_beams=n_beams),
+                               perception=PerceptionParams(n_slots=10), end_on_collision=False,
+                               max_time_s=1e6, backend=backend)
+        results[backend] = _bench_backend(config, world_all, batch_sizes, n_steps,
+                                          policy_factory, loop_episodes, memory_batch, seed)
+    return {"n_beams": n_beams, "n_moving": n_moving,
+            "n_wall_segments": int(world_all.walls.shape[1]), "backends": results}
+
+
+def _bench_backend(config: RolloutConfig, world_all: World, batch_sizes: Sequence[int],
+                   n_steps: int, policy_factory: Callable[[int], Policy], loop_episodes: int,
+                   memory_batch: int | None, seed: int) -> dict:
     rows = []
     for b in batch_sizes:
         world = take_episodes(world_all, slice(0, b))
-        _run(config, world, policy_factory(b), 1, seed)  # warm-up
+        _run(config, world, policy_factory(b), 1, seed)  # warm-up (and compilation)
         steps = max(2, min(n_steps, int(20_000 / b) + 2))
         sec = _run(config, world, policy_factory(b), steps, seed)
         rows.append({"batch": b, "steps": steps, "seconds": sec,
@@ -94,7 +112,6 @@ def bench_closed_loop(
         memory = {"batch": memory_batch, "traced_peak_mib": peak / 2**20,
                   "max_rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
     best = max(rows, key=lambda r: r["robot_steps_per_s"])
-    return {"n_beams": n_beams, "n_moving": n_moving,
-            "n_wall_segments": int(world_all.walls.shape[1]), "rows": rows,
-            "best": {"batch": best["batch"], "robot_steps_per_s": best["robot_steps_per_s"]},
+    return {"rows": rows, "best": {"batch": best["batch"],
+                                   "robot_steps_per_s": best["robot_steps_per_s"]},
             "loop_reference": loop, "memory": memory}

@@ -5,20 +5,32 @@ straight ahead). Ranges follow ROS REP 117: ``+inf`` for no return (nothing with
 dropout), ``-inf`` for a return closer than range_min. Exact ranges are float64 and equal a
 per-beam analytic loop (``tests/sim/test_lidar.py``) to 1e-9 m.
 
-Shape letters: B episodes, R beams, S wall segments, K obstacles.
+Angular culling: a disc or a segment can only be hit by the beams inside the wedge it subtends
+from the sensor, so each primitive is intersected with those beams alone (plus one beam of margin
+on each side, which absorbs rounding), not with all R. A disc that contains the sensor, a segment
+through it, or beams that are not evenly spaced over a full turn fall back to all beams. The
+per-beam test is the same formula either way, so culling changes which pairs are evaluated, never
+a range. The numba kernel (``fuzzynav.sim._numba``) is the same algorithm compiled.
+
+Shape letters: B episodes, R beams, S wall segments, K obstacles, N (primitive, beam) candidates.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from fuzzynav.robot import LidarParams
+from fuzzynav.sim.backend import resolve_backend
 
 __all__ = ["beam_angles", "cast_rays", "scan"]
 
-# Episodes per chunk are chosen so that a chunk's (chunk, R, S + K) temporaries stay near this
-# many elements: big enough to amortise numpy's per-call cost, small enough to stay in cache.
-_CHUNK_ELEMENTS = 1 << 16
+# Episodes per chunk of the numpy path: bounds the (N,) temporaries (about 1,500 candidates per
+# episode in the warehouse at 400 beams) while amortising numpy's per-call cost.
+_CHUNK_EPISODES = 256
+# A disc whose centre is within (1 + this) * radius of the sensor is treated as containing it.
+_INSIDE_MARGIN = 1e-9
 
 
 def beam_angles(params: LidarParams) -> np.ndarray:
@@ -27,7 +39,8 @@ def beam_angles(params: LidarParams) -> np.ndarray:
 
 
 def cast_rays(pose: np.ndarray, angles: np.ndarray, walls: np.ndarray, wall_valid: np.ndarray,
-              centre_xy: np.ndarray, radius_m: np.ndarray, active: np.ndarray) -> np.ndarray:
+              centre_xy: np.ndarray, radius_m: np.ndarray, active: np.ndarray,
+              backend: str | None = None) -> np.ndarray:
     """Distance along each beam to the first wall or disc, +inf where nothing is hit.
 
     Args:
@@ -35,52 +48,112 @@ def cast_rays(pose: np.ndarray, angles: np.ndarray, walls: np.ndarray, wall_vali
         angles: (R,) beam angles in the body frame [rad].
         walls: (B, S, 2, 2) segments; wall_valid: (B, S) bool.
         centre_xy: (B, K, 2) disc centres [m]; radius_m: (B, K) [m]; active: (B, K) bool.
+        backend: ``"numpy"``, ``"numba"`` or None for automatic (``fuzzynav.sim.backend``).
 
     Returns:
         (B, R) float64 exact range [m] (no range limits, no noise).
     """
+    angles = np.asarray(angles, dtype=float)
+    n_beams = angles.shape[0]
+    even = bool(n_beams) and np.array_equal(angles, np.arange(n_beams) * (2.0 * np.pi / n_beams))
+    if resolve_backend(backend) == "numba":
+        from fuzzynav.sim import _numba
+
+        return _numba.cast_rays(pose, angles, walls, wall_valid, centre_xy, radius_m, active,
+                                even)
     batch = pose.shape[0]
-    per_episode = max(1, angles.shape[0] * (walls.shape[1] + centre_xy.shape[1]))
-    chunk = max(1, _CHUNK_ELEMENTS // per_episode)
-    out = np.empty((batch, angles.shape[0]))
-    for lo in range(0, batch, chunk):
-        sl = slice(lo, lo + chunk)
-        out[sl] = _cast_chunk(pose[sl], angles, walls[sl], wall_valid[sl], centre_xy[sl],
-                              radius_m[sl], active[sl])
+    out = np.empty((batch, n_beams))
+    for lo in range(0, batch, _CHUNK_EPISODES):
+        sl = slice(lo, lo + _CHUNK_EPISODES)
+        out[sl] = _cast_chunk(pose[sl], angles, even, walls[sl], wall_valid[sl],
+                              centre_xy[sl], radius_m[sl], active[sl])
     return out
 
 
-def _cast_chunk(pose, angles, walls, wall_valid, centre_xy, radius_m, active) -> np.ndarray:
-    ox, oy = pose[:, 0:1], pose[:, 1:2]  # (b, 1)
-    phi = pose[:, 2:3] + angles[None, :]  # (b, R) world-frame beam direction [rad]
-    dx, dy = np.cos(phi)[:, :, None], np.sin(phi)[:, :, None]  # (b, R, 1)
-    best = np.full(phi.shape, np.inf)
+def beam_directions(pose: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(B, R) world-frame unit beam directions: the body-frame ones rotated by the heading."""
+    ca, sa = np.cos(angles)[None, :], np.sin(angles)[None, :]  # (1, R)
+    ct, st = np.cos(pose[:, 2:3]), np.sin(pose[:, 2:3])  # (B, 1)
+    return ca * ct - sa * st, sa * ct + ca * st
+
+
+def _windows(lo: np.ndarray, hi: np.ndarray, full: np.ndarray, keep: np.ndarray,
+             n_beams: int) -> tuple[np.ndarray, np.ndarray]:
+    """First beam (may be negative) and beam count of each primitive's window (b, P)."""
+    lo = np.floor(lo) - 1.0
+    count = np.ceil(hi) + 1.0 - lo + 1.0
+    full = full | ~(count < n_beams)  # also catches nan
+    start = np.where(full, 0, lo).astype(np.int64)
+    count = np.where(keep, np.where(full, n_beams, count), 0).astype(np.int64)
+    return start, count
+
+
+def _candidates(start: np.ndarray, count: np.ndarray, n_beams: int
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """Flat primitive index and flat (episode * R + beam) index of every candidate pair."""
+    count = count.ravel()
+    prim = np.repeat(np.arange(count.shape[0]), count)  # (N,)
+    first = np.cumsum(count) - count
+    offs = np.arange(prim.shape[0]) - first[prim]
+    per_ep = start.shape[1]
+    beam = (start.ravel()[prim] + offs) % n_beams
+    return prim, (prim // per_ep) * n_beams + beam
+
+
+def _cast_chunk(pose, angles, even, walls, wall_valid, centre_xy, radius_m, active) -> np.ndarray:
+    batch, n_beams = pose.shape[0], angles.shape[0]
+    ox, oy, th = pose[:, 0:1], pose[:, 1:2], pose[:, 2:3]  # (b, 1)
+    dx, dy = beam_directions(pose, angles)  # (b, R)
+    dx, dy = dx.ravel(), dy.ravel()
+    best = np.full(batch * n_beams, np.inf)
+    step = 2.0 * math.pi / max(n_beams, 1)  # [rad]
     with np.errstate(divide="ignore", invalid="ignore"):
         if walls.shape[1]:
-            # Ray o + t d meets segment a + u e where t = (a' x e) / (d x e), u = (a' x d) / (d x e)
-            # with a' = a - o; a' x e does not depend on the beam.
-            ax = (walls[:, :, 0, 0] - ox)[:, None, :]  # (b, 1, S)
-            ay = (walls[:, :, 0, 1] - oy)[:, None, :]
-            ex = (walls[:, :, 1, 0] - walls[:, :, 0, 0])[:, None, :]
-            ey = (walls[:, :, 1, 1] - walls[:, :, 0, 1])[:, None, :]
-            num_t = ax * ey - ay * ex  # (b, 1, S)
-            den = dx * ey - dy * ex  # (b, R, S)
-            num_u = ax * dy - ay * dx  # (b, R, S)
+            ax = walls[:, :, 0, 0] - ox  # (b, S) first end point from the sensor [m]
+            ay = walls[:, :, 0, 1] - oy
+            bx = walls[:, :, 1, 0] - ox  # (b, S) second end point
+            by = walls[:, :, 1, 1] - oy
+            b0 = np.arctan2(ay, ax) - th  # (b, S) bearings in the body frame [rad]
+            span = (np.arctan2(by, bx) - th - b0 + math.pi) % (2.0 * math.pi) - math.pi
+            lo = np.minimum(b0, b0 + span) / step
+            hi = np.maximum(b0, b0 + span) / step
+            full = ((np.abs(span) > math.pi - 1e-6) | (np.hypot(ax, ay) < 1e-9)
+                    | (np.hypot(bx, by) < 1e-9) | (not even))
+            start, count = _windows(lo, hi, full, wall_valid, n_beams)
+            prim, flat = _candidates(start, count, n_beams)
+            # Ray o + t d meets segment a + u e where t = (a' x e) / (d x e),
+            # u = (a' x d) / (d x e) with a' = a - o; a' x e does not depend on the beam.
+            ex = (walls[:, :, 1, 0] - walls[:, :, 0, 0]).ravel()[prim]  # (N,)
+            ey = (walls[:, :, 1, 1] - walls[:, :, 0, 1]).ravel()[prim]
+            axn, ayn = ax.ravel()[prim], ay.ravel()[prim]
+            dxn, dyn = dx[flat], dy[flat]
+            num_t = axn * ey - ayn * ex
+            den = dxn * ey - dyn * ex
+            num_u = axn * dyn - ayn * dxn
             t = num_t / den
             u = num_u / den
-            hit = (den != 0) & (t >= 0) & (u >= 0) & (u <= 1) & wall_valid[:, None, :]
-            best = np.minimum(best, np.where(hit, t, np.inf).min(axis=2))
+            hit = (den != 0) & (t >= 0) & (u >= 0) & (u <= 1)
+            np.minimum.at(best, flat[hit], t[hit])
         if centre_xy.shape[1]:
-            fx = (centre_xy[:, :, 0] - ox)[:, None, :]  # (b, 1, K)
-            fy = (centre_xy[:, :, 1] - oy)[:, None, :]
-            tca = fx * dx + fy * dy  # (b, R, K) distance to the point of closest approach [m]
-            disc = (radius_m ** 2)[:, None, :] - (fx * fx + fy * fy - tca * tca)
+            fx = centre_xy[:, :, 0] - ox  # (b, K) [m]
+            fy = centre_xy[:, :, 1] - oy
+            r2 = radius_m ** 2
+            d2 = fx * fx + fy * fy
+            half_width = np.arcsin(np.minimum(radius_m / np.sqrt(d2), 1.0))  # [rad]
+            bearing = np.arctan2(fy, fx) - th
+            full = (d2 <= r2 * (1.0 + _INSIDE_MARGIN)) | (not even)
+            start, count = _windows((bearing - half_width) / step,
+                                    (bearing + half_width) / step, full, active, n_beams)
+            prim, flat = _candidates(start, count, n_beams)
+            fxn, fyn = fx.ravel()[prim], fy.ravel()[prim]  # (N,)
+            tca = fxn * dx[flat] + fyn * dy[flat]  # distance to the point of closest approach
+            disc = r2.ravel()[prim] - (fxn * fxn + fyn * fyn - tca * tca)
             half = np.sqrt(np.maximum(disc, 0.0))
             near = tca - half
             t = np.where(near >= 0, near, tca + half)  # from inside a disc: its far side
-            hit = (disc >= 0) & (t >= 0) & active[:, None, :]
-            best = np.minimum(best, np.where(hit, t, np.inf).min(axis=2))
-    return best
+            hit = (disc >= 0) & (t >= 0)
+            np.minimum.at(best, flat[hit], t[hit])
+    return best.reshape(batch, n_beams)
 
 
 def scan(params: LidarParams, exact_m: np.ndarray, rng: np.random.Generator | None) -> np.ndarray:

@@ -36,6 +36,7 @@ from fuzzynav.controllers.navigator import MODE_ARRIVED, MODE_OAFLC, MODE_STOP, 
 from fuzzynav.controllers.obstacles import ObstacleEstimates
 from fuzzynav.controllers.waypoints import advance_waypoints
 from fuzzynav.robot import LidarParams, RobotParams
+from fuzzynav.sim.backend import BACKENDS
 from fuzzynav.sim.kinematics import (
     EncoderState,
     dead_reckon,
@@ -125,6 +126,7 @@ class RolloutConfig:
     wheel_slip_std: float = 0.0  # relative std of ground travel vs wheel rotation [-]
     oracle: bool = False  # the policy sees the true pose and obstacles (ablations only)
     record: bool = False  # keep a Trajectory (for pictures; costs memory and time)
+    backend: str | None = None  # "numpy", "numba" or None: automatic (fuzzynav.sim.backend)
 
     def __post_init__(self) -> None:
         for name in ("max_time_s", "reach_m", "goal_tolerance_m"):
@@ -132,6 +134,8 @@ class RolloutConfig:
                 raise ValueError(f"rollout.{name} must be > 0")
         if self.wheel_slip_std < 0:
             raise ValueError("rollout.wheel_slip_std must be >= 0")
+        if self.backend not in (None, *BACKENDS):
+            raise ValueError(f"rollout.backend must be one of {BACKENDS} or None")
 
     @property
     def n_steps(self) -> int:
@@ -217,7 +221,7 @@ def step(config: RolloutConfig, world: World, state: SimState, policy: Policy,
     obs_now = state.obstacles
     angles = beam_angles(config.lidar)
     exact = cast_rays(state.pose, angles, world.walls, world.wall_valid, obs_now.centre_xy,
-                      obs_now.radius_m, obs_now.active)  # 1. (B, R)
+                      obs_now.radius_m, obs_now.active, backend=config.backend)  # 1. (B, R)
     ranges = scan(config.lidar, exact, rng if config.sensor_noise else None)
     seen_pose = state.pose if config.oracle else state.est_pose
     tracks, perceived = perceive(config.perception, state.tracks, ranges, angles, seen_pose, t)

@@ -65,7 +65,7 @@ def test_cast_rays_equals_per_beam_loop():
     angles = beam_angles(LidarParams(n_beams=16))
     for _ in range(5):
         scene = _random_scene(rng)
-        fast = cast_rays(scene[0], angles, *scene[1:])
+        fast = cast_rays(scene[0], angles, *scene[1:], backend="numpy")
         slow = _loop_cast(scene[0], angles, *scene[1:])
         assert np.array_equal(np.isinf(fast), np.isinf(slow))
         finite = np.isfinite(slow)
@@ -97,3 +97,16 @@ def test_scan_limits_noise_and_dropouts():
     assert np.all((noisy[0, 1::5] == 1.0) | dropped)
     again = scan(params, exact, np.random.default_rng(1))
     assert np.array_equal(noisy, again)
+
+
+def test_culled_cast_rays_equals_loop_at_full_resolution():
+    """400 beams: each primitive meets only the beams of its wedge, and nothing is missed."""
+    rng = np.random.default_rng(3)
+    angles = beam_angles(LidarParams(n_beams=400))
+    for _ in range(2):
+        scene = _random_scene(rng, batch=2, n_segments=8, n_circles=4)
+        fast = cast_rays(scene[0], angles, *scene[1:], backend="numpy")
+        slow = _loop_cast(scene[0], angles, *scene[1:])
+        assert np.array_equal(np.isinf(fast), np.isinf(slow))
+        np.testing.assert_allclose(fast[np.isfinite(slow)], slow[np.isfinite(slow)], rtol=0,
+                                   atol=1e-9)

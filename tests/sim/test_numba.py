@@ -1,0 +1,72 @@
+"""The compiled kernels equal the numpy reference to 1e-12; backend selection."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from fuzzynav.robot import LidarParams
+from fuzzynav.sim.backend import numba_available, resolve_backend
+from fuzzynav.sim.bench import bench_world
+from fuzzynav.sim.lidar import beam_angles, cast_rays
+from fuzzynav.sim.obstacles import obstacle_state
+
+needs_numba = pytest.mark.skipif(not numba_available(), reason="numba is not installed "
+                                 "(the optional 'fast' extra)")
+
+
+def _warehouse_scene(batch: int = 6, seed: int = 0):
+    world = bench_world(batch, n_moving=5, seed=seed)
+    obs = obstacle_state(world.obstacles, 4.0)
+    rng = np.random.default_rng(seed)
+    pose = np.column_stack([world.start_pose[:, :2] + rng.normal(0.0, 0.3, (batch, 2)),
+                            rng.uniform(-4.0, 4.0, batch)])
+    return pose, world.walls, world.wall_valid, obs.centre_xy, obs.radius_m, obs.active
+
+
+@needs_numba
+@pytest.mark.parametrize("n_beams", [16, 400])
+def test_numba_cast_rays_equals_numpy(n_beams):
+    angles = beam_angles(LidarParams(n_beams=n_beams))
+    for seed in range(3):
+        pose, *rest = _warehouse_scene(seed=seed)
+        ref = cast_rays(pose, angles, *rest, backend="numpy")
+        fast = cast_rays(pose, angles, *rest, backend="numba")
+        assert np.array_equal(np.isinf(ref), np.isinf(fast))
+        np.testing.assert_allclose(fast[np.isfinite(ref)], ref[np.isfinite(ref)], rtol=0,
+                                   atol=1e-12)
+
+
+@needs_numba
+def test_numba_cast_rays_uneven_beams_and_inside_disc():
+    pose = np.array([[0.0, 0.0, 0.4], [1.0, 1.0, -2.0]])
+    angles = np.array([0.0, 0.3, 2.0, 3.5])  # not an even full turn: no culling
+    walls = np.array([[[[-5.0, -2.0], [5.0, -2.0]], [[-3.0, 3.0], [4.0, 3.0]]]] * 2)
+    centre = np.array([[[0.1, 0.0], [2.0, 1.0]], [[1.0, 1.2], [-1.0, 0.0]]])
+    radius = np.array([[0.5, 0.3], [0.4, 0.2]])  # the first disc contains the sensor
+    args = (pose, angles, walls, np.ones((2, 2), bool), centre, radius, np.ones((2, 2), bool))
+    np.testing.assert_allclose(cast_rays(*args, backend="numba"),
+                               cast_rays(*args, backend="numpy"), rtol=0, atol=1e-12)
+
+
+def test_backend_selection(monkeypatch):
+    monkeypatch.setenv("FUZZYNAV_NUMBA", "0")
+    assert resolve_backend() == "numpy"
+    assert resolve_backend("numpy") == "numpy"
+    monkeypatch.delenv("FUZZYNAV_NUMBA")
+    assert resolve_backend() == ("numba" if numba_available() else "numpy")
+    with pytest.raises(ValueError, match="backend must be one of"):
+        resolve_backend("cuda")
+    monkeypatch.setenv("FUZZYNAV_NUMBA", "yes")
+    with pytest.raises(ValueError, match="FUZZYNAV_NUMBA"):
+        resolve_backend()
+
+
+def test_importing_the_simulator_does_not_import_numba():
+    code = ("import sys, fuzzynav.sim, fuzzynav.sim.perception, fuzzynav.sim.lidar\n"
+            "print('numba' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
