@@ -21,12 +21,16 @@ Per scan:
    return along its beam. The K nearest pieces are the detections.
 5. Detections are associated with the previous scan's tracks (fixed K slots) by greedy nearest
    neighbour within ``gate_m`` of each track's predicted centre.
-6. Velocity is the world-frame difference of a track's centre over the (possibly irregular) time
-   between its scans, smoothed with weight ``max(1 - exp(-dt / tau), 1 / n)`` (a running mean
-   for the first few scans, then an exponential filter). Because centres are in the world frame
-   of the estimated pose, the robot's own motion is already compensated. Pieces of clusters
-   longer than ``structure_extent_m`` (walls, racks) are static structure: velocity zero.
-   Tracks not seen in a scan are dropped.
+6. Each track's centre and velocity are a constant-velocity Kalman filter (per axis, white
+   acceleration of std ``accel_noise_mps2``, centre measurements of std ``centre_noise_std_m``)
+   over the (possibly irregular) time between its scans; a new track starts at its detection
+   with velocity 0 of std ``initial_speed_std_mps``. The fitted centre of a partly seen disc
+   moves by a centimetre or two from scan to scan; differencing it gave a static obstacle
+   0.1-0.2 m/s of apparent speed, and the filter's velocity is a least-squares slope over the
+   track's history instead. Because centres are in the world frame of the estimated pose, the
+   robot's own motion is already compensated. Pieces of clusters longer than
+   ``structure_extent_m`` (walls, racks) are static structure: centre as detected, velocity
+   zero. Tracks not seen in a scan are dropped.
 
 Shape letters: B episodes, R beams, K track slots.
 """
@@ -57,7 +61,9 @@ class PerceptionParams:
     max_radius_m: float = 0.5  # largest circle; longer clusters become chains [m]
     structure_extent_m: float = 1.5  # clusters longer than this are static structure [m]
     gate_m: float = 0.5  # association gate around a track's predicted centre [m]
-    velocity_tau_s: float = 0.5  # time constant of the velocity filter [s]
+    centre_noise_std_m: float = 0.03  # std of a fitted centre, per axis [m]
+    accel_noise_mps2: float = 0.15  # std of an obstacle's acceleration, per axis [m/s^2]
+    initial_speed_std_mps: float = 0.3  # std of a new track's velocity, per axis [m/s]
     max_speed_mps: float = 2.0  # estimated speeds are clipped to this [m/s]
 
     def __post_init__(self) -> None:
@@ -66,7 +72,8 @@ class PerceptionParams:
         if int(self.max_gap_beams) != self.max_gap_beams or self.max_gap_beams < 0:
             raise ValueError("perception.max_gap_beams must be an integer >= 0")
         for name in ("range_min_m", "break_distance_m", "min_radius_m", "gate_m",
-                     "velocity_tau_s", "max_speed_mps", "structure_extent_m"):
+                     "centre_noise_std_m", "accel_noise_mps2",
+                     "initial_speed_std_mps", "max_speed_mps", "structure_extent_m"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"perception.{name} must be > 0")
         if not self.range_max_m > self.range_min_m:
@@ -84,6 +91,7 @@ class TrackState:
     centre_xy: np.ndarray  # (B, K, 2) world frame [m]
     radius_m: np.ndarray  # (B, K) [m]
     velocity_xy: np.ndarray  # (B, K, 2) world frame [m/s]
+    cov: np.ndarray  # (B, K, 3) Kalman covariance per axis: var p [m^2], cov p v [m^2/s], var v
     t_last_s: np.ndarray  # (B, K) time of the scan that last updated the track [s]
     n_updates: np.ndarray  # (B, K) int, scans the track has been seen in
     structure: np.ndarray  # (B, K) bool, part of a wall or rack (velocity held at zero)
@@ -95,6 +103,7 @@ class TrackState:
             centre_xy=np.zeros((batch, slots, 2)),
             radius_m=np.zeros((batch, slots)),
             velocity_xy=np.zeros((batch, slots, 2)),
+            cov=np.zeros((batch, slots, 3)),
             t_last_s=np.zeros((batch, slots)),
             n_updates=np.zeros((batch, slots), dtype=np.int64),
             structure=np.zeros((batch, slots), dtype=bool),
@@ -292,26 +301,40 @@ def _associate(params: PerceptionParams, state: TrackState, det: Detections,
     ti = np.maximum(track_of_det, 0)
     old_c = state.centre_xy[rows[:, None], ti]  # (B, K dets, 2)
     old_v = state.velocity_xy[rows[:, None], ti]
+    old_p = state.cov[rows[:, None], ti]  # (B, K dets, 3)
     old_n = state.n_updates[rows[:, None], ti]
-    dt = t[:, None] - state.t_last_s[rows[:, None], ti]  # (B, K dets) [s]
-    positive = matched & (dt > 0)
-    dt_safe = np.where(positive, dt, 1.0)
-    v_raw = (det.centre_xy - old_c) / dt_safe[..., None]
-    alpha = np.maximum(1.0 - np.exp(-dt_safe / params.velocity_tau_s),
-                       1.0 / np.maximum(old_n, 1))
-    v = np.where(positive[..., None], old_v + alpha[..., None] * (v_raw - old_v),
-                 np.where(matched[..., None], old_v, 0.0))
+    dt = np.maximum(t[:, None] - state.t_last_s[rows[:, None], ti], 0.0)  # (B, K dets) [s]
+    q = params.accel_noise_mps2 ** 2
+    r_meas = params.centre_noise_std_m ** 2
+    # Predict, x' = F x and P' = F P F^T + Q with F = [[1, dt], [0, 1]] and the discrete white
+    # acceleration Q = q [[dt^4 / 4, dt^3 / 2], [dt^3 / 2, dt^2]].
+    dt2 = dt * dt
+    p_pp = old_p[..., 0] + 2.0 * dt * old_p[..., 1] + dt2 * old_p[..., 2] + q * dt2 * dt2 / 4.0
+    p_pv = old_p[..., 1] + dt * old_p[..., 2] + q * dt2 * dt / 2.0
+    p_vv = old_p[..., 2] + q * dt2
+    gain_p = p_pp / (p_pp + r_meas)  # (B, K dets) Kalman gains of an update
+    gain_v = p_pv / (p_pp + r_meas)  # [1/s]
+    innov = det.centre_xy - (old_c + old_v * dt[..., None])  # (B, K dets, 2) [m]
+    c_kf = det.centre_xy - (1.0 - gain_p[..., None]) * innov
+    v = old_v + gain_v[..., None] * innov
+    p_new = np.stack([(1.0 - gain_p) * p_pp, (1.0 - gain_p) * p_pv, p_vv - gain_v * p_pv],
+                     axis=-1)
     speed = np.hypot(v[..., 0], v[..., 1])
     v = v * np.minimum(1.0, params.max_speed_mps / np.maximum(speed, 1e-300))[..., None]
-    v = np.where(det.structure[..., None], 0.0, v)
+    keep = matched & ~det.structure  # (B, K dets) filtered tracks
+    centre = np.where(keep[..., None], c_kf, det.centre_xy)
+    v = np.where(keep[..., None], v, 0.0)
+    p_start = np.array([r_meas, 0.0, params.initial_speed_std_mps ** 2])
+    p_new = np.where(keep[..., None], p_new, p_start)
     n_upd = np.where(matched, old_n + 1, 1)
 
     out = TrackState.empty(batch, k)
     b_idx, d_idx = np.nonzero(det.valid)
     s_idx = slot[b_idx, d_idx]
-    out.centre_xy[b_idx, s_idx] = det.centre_xy[b_idx, d_idx]
+    out.centre_xy[b_idx, s_idx] = centre[b_idx, d_idx]
     out.radius_m[b_idx, s_idx] = det.radius_m[b_idx, d_idx]
     out.velocity_xy[b_idx, s_idx] = v[b_idx, d_idx]
+    out.cov[b_idx, s_idx] = p_new[b_idx, d_idx]
     out.t_last_s[b_idx, s_idx] = t[b_idx]
     out.n_updates[b_idx, s_idx] = n_upd[b_idx, d_idx]
     out.structure[b_idx, s_idx] = det.structure[b_idx, d_idx]

@@ -10,6 +10,9 @@ import numpy as np
 from fuzzynav.robot import LidarParams
 from fuzzynav.sim.lidar import beam_angles, cast_rays, scan
 from fuzzynav.sim.perception import PerceptionParams, TrackState, detect, perceive
+from fuzzynav.sim.policies import go_to_target_policy
+from fuzzynav.sim.rollout import RolloutConfig, init_state, step
+from fuzzynav.sim.scenarios.paper import PaperParams, generate_paper_b, generate_paper_c
 from fuzzynav.sim.world import rectangles_to_segments
 
 P = PerceptionParams(n_slots=3)
@@ -101,23 +104,28 @@ def _loop_associate(p: PerceptionParams, tracks, circles, t):
             used_d.add(di)
     free = [s for s in range(k) if s not in used_t]
     out = [None] * k
+    q, r_meas = p.accel_noise_mps2 ** 2, p.centre_noise_std_m ** 2
     for di, (_, centre, rad, structure) in enumerate(circles):
-        if di in match:
+        cov = (r_meas, 0.0, p.initial_speed_std_mps ** 2)
+        if di in match and not structure:
             tr = tracks[match[di]]
-            slot, dt = match[di], t - tr["t"]
-            v = tr["v"]
-            if dt > 0:
-                alpha = max(1 - math.exp(-dt / p.velocity_tau_s), 1 / max(tr["n"], 1))
-                v = tuple(v[a] + alpha * ((centre[a] - tr["c"][a]) / dt - v[a]) for a in (0, 1))
+            slot, dt = match[di], max(t - tr["t"], 0.0)
+            (pp, pv, vv), n = tr["P"], tr["n"] + 1
+            pp, pv, vv = (pp + 2 * dt * pv + dt * dt * vv + q * dt ** 4 / 4,
+                          pv + dt * vv + q * dt ** 3 / 2, vv + q * dt * dt)
+            kp, kv = pp / (pp + r_meas), pv / (pp + r_meas)
+            innov = [centre[a] - (tr["c"][a] + tr["v"][a] * dt) for a in (0, 1)]
+            centre = tuple(centre[a] - (1 - kp) * innov[a] for a in (0, 1))
+            v = tuple(tr["v"][a] + kv * innov[a] for a in (0, 1))
+            cov = ((1 - kp) * pp, (1 - kp) * pv, vv - kv * pv)
             speed = math.hypot(*v)
             if speed > p.max_speed_mps:
                 v = (v[0] * p.max_speed_mps / speed, v[1] * p.max_speed_mps / speed)
-            n = tr["n"] + 1
+        elif di in match:
+            slot, v, n = match[di], (0.0, 0.0), tracks[match[di]]["n"] + 1
         else:
             slot, v, n = free.pop(0), (0.0, 0.0), 1
-        if structure:
-            v = (0.0, 0.0)
-        out[slot] = {"c": centre, "r": rad, "v": v, "t": t, "n": n, "s": structure}
+        out[slot] = {"c": centre, "r": rad, "v": v, "t": t, "n": n, "s": structure, "P": cov}
     return out
 
 
@@ -157,6 +165,7 @@ def _run_both(params, batch=4, n_beams=64, steps=6, noisy=True):
                 np.testing.assert_allclose(est.centre_xy[b, s], tr["c"], atol=1e-9)
                 np.testing.assert_allclose(est.radius_m[b, s], tr["r"], atol=1e-9)
                 np.testing.assert_allclose(est.velocity_xy[b, s], tr["v"], atol=1e-9)
+                np.testing.assert_allclose(state.cov[b, s], tr["P"], rtol=1e-9, atol=1e-15)
                 assert state.n_updates[b, s] == tr["n"]
                 assert state.structure[b, s] == tr["s"]
     return state
@@ -218,3 +227,45 @@ def test_wall_becomes_chain_of_bounded_static_circles():
     assert np.all(est.radius_m[est.valid] <= 0.4)
     assert np.all(est.velocity_xy == 0.0)
     assert np.all(est.centre_xy[est.valid][:, 0] >= 1.0)  # circles sit on or behind the wall
+
+
+def _tracked_velocities(generate, min_scans: int, batch: int = 8):
+    """Estimated and true velocities of every true obstacle matched (within 0.3 m) to a track
+    seen in at least ``min_scans`` scans, along go-to-target runs with sensor noise on."""
+    world = generate(PaperParams(), batch)
+    config = RolloutConfig(max_time_s=30.0)
+    rng = np.random.default_rng(1)
+    state, est, true = init_state(config, world), [], []
+    policy = go_to_target_policy()
+    while state.running.any():
+        running, obstacles = state.running, state.obstacles
+        state, _, _ = step(config, world, state, policy, rng)
+        tr = state.tracks
+        for b, k in zip(*np.nonzero(obstacles.active & running[:, None]), strict=True):
+            d = np.hypot(*(tr.centre_xy[b] - obstacles.centre_xy[b, k]).T)
+            s = int(np.argmin(np.where(tr.valid[b] & ~tr.structure[b], d, np.inf)))
+            if d[s] <= 0.3 and tr.n_updates[b, s] >= min_scans:
+                est.append(tr.velocity_xy[b, s])
+                true.append(obstacles.velocity_xy[b, k])
+    return np.array(est), np.array(true)
+
+
+def test_static_obstacles_look_static():
+    """paper_b: the two static discs, once tracked for 1 s (10 scans), read < 0.05 m/s."""
+    est, true = _tracked_velocities(generate_paper_b, min_scans=10)
+    assert len(est) > 100 and np.all(true == 0.0)
+    speed = np.hypot(est[:, 0], est[:, 1])
+    assert speed.mean() < 0.05
+    assert np.percentile(speed, 95) < 0.1
+
+
+def test_head_on_mover_speed_and_heading():
+    """paper_c: the other robot at 0.15 m/s, once tracked for 2 s: speed within 0.05 m/s and
+    heading within 20 deg, on average and for 90 % of the scans."""
+    est, true = _tracked_velocities(generate_paper_c, min_scans=20)
+    assert len(est) > 100
+    err = np.abs(np.hypot(est[:, 0], est[:, 1]) - np.hypot(true[:, 0], true[:, 1]))
+    heading = np.arctan2(est[:, 1], est[:, 0]) - np.arctan2(true[:, 1], true[:, 0])
+    heading = np.degrees(np.abs((heading + np.pi) % (2 * np.pi) - np.pi))
+    assert err.mean() < 0.05 and np.percentile(err, 90) < 0.05
+    assert heading.mean() < 20 and np.percentile(heading, 90) < 20
