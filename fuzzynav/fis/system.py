@@ -315,11 +315,13 @@ def _centroid_outputs(system: FuzzySystem, w: np.ndarray) -> np.ndarray:
             if rules.any():
                 alpha[:, label] = w[:, rules].max(axis=1)
         points = _with_cut_points(y, mu_y, alpha)  # (B, Y + 2L)
-        clipped = [
-            np.minimum(alpha[:, k, None], np.interp(points, y, mu_y[k]))
-            for k in range(len(var.labels))
-        ]  # L x (B, Y + 2L)
-        aggregated = np.max(clipped, axis=0)  # (B, Y + 2L)
+        aggregated = np.zeros(points.shape)  # (B, Y + 2L), max over the clipped labels
+        for k in range(len(var.labels)):
+            np.maximum(
+                aggregated,
+                np.minimum(alpha[:, k, None], np.interp(points, y, mu_y[k])),
+                out=aggregated,
+            )
         out[:, o] = centroid(points, aggregated, system.fallback_values()[o], system.eps)
     return out
 
