@@ -376,7 +376,8 @@ class RPLidarA2Emulator(_PtyDevice):
     Scanning streams one revolution every ``1 / scan_rate_hz`` simulated seconds, spread over the
     revolution in ``chunks_per_rev`` writes; the revolution's ranges are ``source`` at its start.
     As on the device, nothing is measured while the motor PWM is 0, and a request that the host
-    garbles (bad payload checksum) is ignored.
+    garbles (bad payload checksum) is ignored. RESET returns the emulator to its power-up state
+    at once (stopped, PWM 0) and answers nothing.
     """
 
     model = 0x28  # A2M8: major 2, sub-model 8
@@ -485,7 +486,11 @@ class RPLidarA2Emulator(_PtyDevice):
         now = self.clock()
         period = self._period()
         if self._rev is None or now - self._rev.start_s > 3 * period:
-            self._rev = self._new_revolution(now)  # start, or skip a backlog after a stall
+            # Start (or skip a backlog after a stall) wherever the rotor is: the packets it has
+            # already turned past in this revolution, its start flag included, are never sent.
+            phase = (now * self.scan_rate_hz) % 1.0
+            self._rev = self._new_revolution(now - phase * period)
+            self._rev.sent = math.floor(phase * self._rev.n)
         rev = self._rev
         while True:
             frac = min(1.0, (now - rev.start_s) / period)

@@ -135,13 +135,15 @@ class RPLidarA2:
                 timeout), unless :meth:`close` was called.
         """
         batch: list[tuple[int, float, float]] = []
+        started = False  # measurements before the first start flag are a partial revolution
         try:
             for new_scan, quality, angle, distance in self._client.iter_measurments():
                 if new_scan:
-                    if len(batch) >= self.min_points:
+                    if started and len(batch) >= self.min_points:
                         yield measurements_to_scan(batch, self.clock(), self.mount_yaw_rad)
-                    batch = []
-                batch.append((quality, angle, distance))
+                    batch, started = [], True
+                if started:
+                    batch.append((quality, angle, distance))
         except self._errors as err:
             if self._closing:
                 return

@@ -214,3 +214,12 @@ def test_hardware_package_imports_no_driver_or_plotting() -> None:
             " if m in sys.modules))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
+
+
+def test_partial_first_revolution_is_dropped() -> None:
+    """Scanning starts wherever the rotor is; the driver yields only whole revolutions."""
+    angles, source = _source()
+    for _ in range(3):
+        with RPLidarA2Emulator(source, EmulatorClock(4.0)) as emu, RPLidarA2(emu.port) as lidar:
+            scans = [s for _, s in zip(range(2), lidar.scans(), strict=False)]
+        assert [s.ranges.size for s in scans] == [len(angles)] * 2
