@@ -1,5 +1,3 @@
-"""Pictures (matplotlib). Nothing in the simulator or the runtime imports this package."""
-
-from fuzzynav.plots.trajectory import ZoneStyle, animate_episode, plot_episode
-
-__all__ = ["ZoneStyle", "animate_episode", "plot_episode"]
+"""Pictures, drawn with matplotlib. Each module is imported by name where a picture is made
+(``fuzzynav.plots.trajectory``, ``.membership``, ``.history``, ``.drive_log``), so that importing
+this package loads nothing heavy and the core never loads matplotlib."""

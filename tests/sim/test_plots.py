@@ -12,7 +12,7 @@ from fuzzynav.sim.scenarios import get_scenario
 
 
 def test_png_and_gif(tmp_path):
-    from fuzzynav.plots import animate_episode, plot_episode
+    from fuzzynav.plots.trajectory import animate_episode, plot_episode
 
     world = get_scenario("paper_b")(1)
     config = RolloutConfig(lidar=LidarParams(n_beams=32), record=True, max_time_s=15.0)
