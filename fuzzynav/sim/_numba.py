@@ -14,7 +14,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["cast_rays"]
+__all__ = ["cast_rays", "detect"]
 
 _INSIDE_MARGIN = 1e-9  # as fuzzynav.sim.lidar._INSIDE_MARGIN
 
@@ -104,4 +104,139 @@ def cast_rays(pose, angles, walls, wall_valid, centre_xy, radius_m, active, even
           np.ascontiguousarray(centre_xy, dtype=np.float64),
           np.ascontiguousarray(radius_m, dtype=np.float64),
           np.ascontiguousarray(active, dtype=np.bool_), out)
+    return out
+
+
+@numba.njit(cache=True)
+def _detect(ranges, angles, pose, range_min, range_max, max_gap, break_d, break_f, min_r, max_r,
+            extent_m, k_slots, out_c, out_r, out_rho, out_s, out_v):
+    batch, n = ranges.shape
+    step = 2.0 * math.pi / n
+    ok = np.empty(n, np.bool_)
+    px = np.empty(n)
+    py = np.empty(n)
+    start = np.empty(n, np.bool_)
+    q_rho = np.empty(n)
+    q_cx = np.empty(n)
+    q_cy = np.empty(n)
+    q_rad = np.empty(n)
+    q_s = np.empty(n, np.bool_)
+    members = np.empty(n, np.int64)
+    for b in range(batch):
+        x0, y0, th = pose[b, 0], pose[b, 1], pose[b, 2]
+        for i in range(n):
+            r = ranges[b, i]
+            ok[i] = math.isfinite(r) and r >= range_min and r < range_max
+            rr = r if ok[i] else 0.0
+            phi = th + angles[b, i]
+            px[i] = x0 + rr * math.cos(phi)
+            py[i] = y0 + rr * math.sin(phi)
+        first = -1
+        for i in range(n):  # Step 2: links to the nearest valid predecessor
+            linked = False
+            if ok[i]:
+                for s in range(1, max_gap + 2):
+                    j = (i - s) % n
+                    if j == i:
+                        break
+                    if ok[j]:
+                        dang = abs((angles[b, i] - angles[b, j] + math.pi) % (2.0 * math.pi)
+                                   - math.pi)
+                        if dang <= (max_gap + 1.5) * step:
+                            lim = break_d + break_f * min(ranges[b, i], ranges[b, j]) * dang
+                            linked = math.hypot(px[i] - px[j], py[i] - py[j]) <= lim
+                        break
+            start[i] = ok[i] and not linked
+            if start[i] and first < 0:
+                first = i
+        if first < 0:
+            first = 0
+        n_q = 0
+        m = 0
+        while m < n:  # clusters in scan order from the first start (the scan is a ring)
+            i0 = (first + m) % n
+            if not ok[i0]:
+                m += 1
+                continue
+            n_mem = 0
+            members[n_mem] = i0
+            n_mem += 1
+            m += 1
+            while m < n:
+                i = (first + m) % n
+                if ok[i]:
+                    if start[i]:
+                        break
+                    members[n_mem] = i
+                    n_mem += 1
+                m += 1
+            # Step 3: pieces of at most 2 max_r from the cluster's first point.
+            fx, fy = px[members[0]], py[members[0]]
+            reach = 0.0
+            for a in range(n_mem):
+                reach = max(reach, math.hypot(px[members[a]] - fx, py[members[a]] - fy))
+            struct = reach > extent_m
+            reach = 0.0
+            p0 = 0
+            num_prev = 0.0
+            for a in range(n_mem + 1):
+                if a < n_mem:
+                    i = members[a]
+                    reach = max(reach, math.hypot(px[i] - fx, py[i] - fy))
+                    num = math.floor(reach / (2.0 * max_r))
+                    if a == 0 or num == num_prev:
+                        num_prev = num
+                        continue
+                    num_prev = num
+                # Step 4: a circle for members[p0:a].
+                near = members[p0]
+                for c in range(p0, a):
+                    if ranges[b, members[c]] < ranges[b, near]:
+                        near = members[c]
+                rho = ranges[b, near]
+                ia, ib = members[p0], members[a - 1]
+                h = 0.5 * math.hypot(px[ib] - px[ia], py[ib] - py[ia]) + 0.5 * rho * step
+                rad = min(max(h, min_r), max_r)
+                for _ in range(3):
+                    rad = h * (rho + rad) / math.sqrt(rho * rho + 2.0 * rho * rad)
+                rad = min(max(rad, min_r), max_r)
+                q_rho[n_q] = rho
+                q_cx[n_q] = px[near] + rad * ((px[near] - x0) / rho)
+                q_cy[n_q] = py[near] + rad * ((py[near] - y0) / rho)
+                q_rad[n_q] = rad
+                q_s[n_q] = struct
+                n_q += 1
+                p0 = a
+        order = np.argsort(q_rho[:n_q], kind="mergesort")  # stable: scan order breaks ties
+        for slot in range(k_slots):
+            if slot < n_q:
+                g = order[slot]
+                out_c[b, slot, 0] = q_cx[g]
+                out_c[b, slot, 1] = q_cy[g]
+                out_r[b, slot] = q_rad[g]
+                out_rho[b, slot] = q_rho[g]
+                out_s[b, slot] = q_s[g]
+                out_v[b, slot] = True
+            else:
+                out_c[b, slot, 0] = 0.0
+                out_c[b, slot, 1] = 0.0
+                out_r[b, slot] = 0.0
+                out_rho[b, slot] = np.inf
+                out_s[b, slot] = False
+                out_v[b, slot] = False
+
+
+def detect(params, ranges_m, angles, est_pose):
+    """Steps 1-4 of ``fuzzynav.sim.perception`` compiled: (centre, radius, range, structure,
+    valid) arrays of ``Detections``."""
+    batch, n_beams = ranges_m.shape
+    k = int(params.n_slots)
+    out = (np.empty((batch, k, 2)), np.empty((batch, k)), np.empty((batch, k)),
+           np.empty((batch, k), np.bool_), np.empty((batch, k), np.bool_))
+    _detect(np.ascontiguousarray(ranges_m, dtype=np.float64),
+            np.ascontiguousarray(np.broadcast_to(angles, (batch, n_beams)), dtype=np.float64),
+            np.ascontiguousarray(est_pose, dtype=np.float64), float(params.range_min_m),
+            float(params.range_max_m), int(params.max_gap_beams), float(params.break_distance_m),
+            float(params.break_angle_factor), float(params.min_radius_m),
+            float(params.max_radius_m), float(params.structure_extent_m), k, *out)
     return out

@@ -43,6 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fuzzynav.controllers.obstacles import ObstacleEstimates
+from fuzzynav.sim.backend import resolve_backend
 
 __all__ = ["Detections", "PerceptionParams", "TrackState", "detect", "perceive"]
 
@@ -139,6 +140,8 @@ def perceive(
     angles_rad: np.ndarray,
     est_pose: np.ndarray,
     t_s: float | np.ndarray,
+    *,
+    backend: str | None = None,
 ) -> tuple[TrackState, ObstacleEstimates]:
     """Update the tracks with one scan.
 
@@ -149,19 +152,29 @@ def perceive(
         angles_rad: (B, R) or (R,) beam angles, counter-clockwise in the body frame [rad].
         est_pose: (B, 3) estimated pose at the scan, x [m], y [m], theta [rad].
         t_s: scan time [s], a scalar or (B,); it must increase from scan to scan.
+        backend: the implementation of :func:`detect` (None: automatic).
 
     Returns:
         (new_state, estimates).
     """
-    det = detect(params, ranges_m, angles_rad, est_pose)
+    det = detect(params, ranges_m, angles_rad, est_pose, backend)
     t = np.broadcast_to(np.asarray(t_s, dtype=float), (est_pose.shape[0],))
     new = _associate(params, state, det, t)
     return new, new.estimates()
 
 
 def detect(params: PerceptionParams, ranges_m: np.ndarray, angles_rad: np.ndarray,
-           est_pose: np.ndarray) -> Detections:
-    """Steps 1-4 of the module docstring: the K nearest circles of one scan."""
+           est_pose: np.ndarray, backend: str | None = None) -> Detections:
+    """Steps 1-4 of the module docstring: the K nearest circles of one scan.
+
+    ``backend``: ``"numpy"`` (the reference), ``"numba"`` (the same algorithm compiled) or None
+    for automatic (``fuzzynav.sim.backend``).
+    """
+    if resolve_backend(backend) == "numba":
+        from fuzzynav.sim import _numba
+
+        c, r, rho, s, v = _numba.detect(params, ranges_m, angles_rad, est_pose)
+        return Detections(centre_xy=c, radius_m=r, range_m=rho, structure=s, valid=v)
     batch, n_beams = ranges_m.shape
     k_slots = int(params.n_slots)
     angles = np.broadcast_to(angles_rad, (batch, n_beams))

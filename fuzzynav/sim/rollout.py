@@ -224,7 +224,8 @@ def step(config: RolloutConfig, world: World, state: SimState, policy: Policy,
                       obs_now.radius_m, obs_now.active, backend=config.backend)  # 1. (B, R)
     ranges = scan(config.lidar, exact, rng if config.sensor_noise else None)
     seen_pose = state.pose if config.oracle else state.est_pose
-    tracks, perceived = perceive(config.perception, state.tracks, ranges, angles, seen_pose, t)
+    tracks, perceived = perceive(config.perception, state.tracks, ranges, angles, seen_pose, t,
+                                 backend=config.backend)
     if config.oracle:
         perceived = _oracle_obstacles(obs_now, tracks)
     index, arrived = advance_waypoints(state.waypoint_index, seen_pose[:, :2], world.waypoints,

@@ -11,8 +11,9 @@ import pytest
 from fuzzynav.robot import LidarParams
 from fuzzynav.sim.backend import numba_available, resolve_backend
 from fuzzynav.sim.bench import bench_world
-from fuzzynav.sim.lidar import beam_angles, cast_rays
+from fuzzynav.sim.lidar import beam_angles, cast_rays, scan
 from fuzzynav.sim.obstacles import obstacle_state
+from fuzzynav.sim.perception import PerceptionParams, detect
 
 needs_numba = pytest.mark.skipif(not numba_available(), reason="numba is not installed "
                                  "(the optional 'fast' extra)")
@@ -70,3 +71,25 @@ def test_importing_the_simulator_does_not_import_numba():
             "print('numba' in sys.modules)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+@needs_numba
+@pytest.mark.parametrize("n_beams,gap", [(64, 2), (400, 2), (120, 0)])
+def test_numba_detect_equals_numpy(n_beams, gap):
+    lidar = LidarParams(n_beams=n_beams, dropout_prob=0.05)
+    angles = beam_angles(lidar)
+    params = PerceptionParams(n_slots=8, max_gap_beams=gap)
+    rng = np.random.default_rng(n_beams)
+    for seed in range(3):
+        pose, *rest = _warehouse_scene(seed=seed)
+        ranges = scan(lidar, cast_rays(pose, angles, *rest, backend="numpy"), rng)
+        ranges[0, :5] = np.nan
+        ranges[1, :] = np.inf  # an empty scan
+        est = pose + rng.normal(0.0, 0.02, pose.shape)
+        ref = detect(params, ranges, angles, est, backend="numpy")
+        fast = detect(params, ranges, angles, est, backend="numba")
+        for name in ("valid", "structure"):
+            assert np.array_equal(getattr(fast, name), getattr(ref, name)), name
+        for name in ("centre_xy", "radius_m", "range_m"):
+            np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), rtol=0,
+                                       atol=1e-12, err_msg=name)
