@@ -21,6 +21,7 @@ from typing import Any
 import yaml
 
 from fuzzynav.robot import LidarParams, RobotParams
+from fuzzynav.sim.perception import PerceptionParams
 from tuning._validate import ConfigError, Named, VariantRegistry, from_data, spec, to_data
 
 __all__ = [
@@ -33,6 +34,7 @@ __all__ = [
     "ScenariosConfig",
     "SearchConfig",
     "SepCmaesSampler",
+    "SimulationConfig",
     "SplitConfig",
     "StorageConfig",
     "TpeSampler",
@@ -48,6 +50,7 @@ __all__ = [
 
 
 # --- registries -------------------------------------------------------------------------------
+
 
 def _simulator_scenarios() -> ModuleType | None:
     try:
@@ -73,8 +76,9 @@ def _known_generators() -> list[str]:
     return sorted(getattr(scenarios, "SCENARIOS", {})) if scenarios is not None else []
 
 
-_GENERATORS = VariantRegistry("scenario generator", resolve=_resolve_generator,
-                              known=_known_generators, named=True)
+_GENERATORS = VariantRegistry(
+    "scenario generator", resolve=_resolve_generator, known=_known_generators, named=True
+)
 _SAMPLERS = VariantRegistry("sampler")
 
 
@@ -105,6 +109,7 @@ def get_sampler_config(name: str) -> type:
 
 
 # --- sampler settings -------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class CmaesSampler:
@@ -148,6 +153,7 @@ OBJECTIVE_NAMES = ("cost", "path_ratio", "collision", "timeout", "smoothness", "
 
 
 # --- sections ---------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class SplitConfig:
@@ -216,8 +222,9 @@ class SearchConfig:
             raise ValueError("search.objectives must name at least one objective")
         for name in self.objectives:
             if name not in OBJECTIVE_NAMES:
-                raise ValueError(f"search.objectives: {name!r} is not one of "
-                                 f"{', '.join(OBJECTIVE_NAMES)}")
+                raise ValueError(
+                    f"search.objectives: {name!r} is not one of {', '.join(OBJECTIVE_NAMES)}"
+                )
         if len(set(self.objectives)) != len(self.objectives):
             raise ValueError("search.objectives must not repeat a name")
         many = len(self.objectives) > 1
@@ -243,8 +250,22 @@ class StorageConfig:
         if self.url is not None and "://" in self.url:
             scheme = self.url.split("://", 1)[0]
             if not scheme.startswith(("postgresql", "sqlite", "mysql")):
-                raise ValueError(f"storage.url must be a file path or a postgresql://, sqlite:// "
-                                 f"or mysql:// URL, got scheme {scheme!r}")
+                raise ValueError(
+                    f"storage.url must be a file path or a postgresql://, sqlite:// "
+                    f"or mysql:// URL, got scheme {scheme!r}"
+                )
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    """How each episode is simulated; the route-following settings go into the controller."""
+
+    max_time_s: float = spec(90.0, gt=0.0)  # an episode still running then is a timeout [s]
+    reach_m: float = spec(0.3, gt=0.0)  # an intermediate waypoint counts as passed within [m]
+    goal_tolerance_m: float = spec(0.15, gt=0.0)  # the goal counts as reached within [m]
+    sensor_noise: bool = True  # lidar range noise and dropouts (the lidar section's levels)
+    wheel_slip_std: float = spec(0.0, ge=0.0)  # relative std of ground travel per wheel [-]
+    perception: PerceptionParams = PerceptionParams()  # scan -> obstacle tracks
 
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
@@ -262,6 +283,7 @@ class TuneConfig:
     cost: CostConfig = CostConfig()  # weights of the scalar cost
     search: SearchConfig = SearchConfig()  # sampler, budget and seed
     storage: StorageConfig = StorageConfig()  # journal file or database
+    simulation: SimulationConfig = SimulationConfig()  # episode length, noise, perception
     n_jobs: int = spec(1, ge=1)  # processes that share each generation's batch
     results_dir: str = "results"  # parent of the run directory
 
@@ -334,4 +356,3 @@ def _set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:
             raise ConfigError(f"{dotted}: {key} is not a mapping")
         node = child
     node[keys[-1]] = value
-

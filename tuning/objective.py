@@ -9,6 +9,7 @@ where the simulator, the parameter codec and the baseline controller are wired i
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -17,6 +18,17 @@ from typing import Literal, Protocol
 
 import numpy as np
 
+from fuzzynav import __version__
+from fuzzynav.controller_file import (
+    ControllerFile,
+    NavigationParams,
+    load_controller,
+    save_controller,
+)
+from fuzzynav.controllers.baseline import paper_baseline
+from fuzzynav.params import ControllerLimits, ParamCodec
+from fuzzynav.sim.rollout import RolloutConfig
+from tuning._validate import to_data
 from tuning.config import ScenariosConfig, TuneConfig
 from tuning.cost import objective_values, summarise
 from tuning.parallel import EpisodeFn, benchmark_generation, run_batch, scenario_seeds
@@ -117,30 +129,111 @@ class BatchObjective:
 
 def write_vector_json(x: np.ndarray, names: Sequence[str], path: Path) -> None:
     """The fallback export: the named unit-box coordinates of a vector."""
-    doc = {"format": "fuzzynav-vector/1", "coordinates": dict(zip(names, map(float, x),
-                                                                   strict=True))}
+    doc = {
+        "format": "fuzzynav-vector/1",
+        "coordinates": dict(zip(names, map(float, x), strict=True)),
+    }
     Path(path).write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
 
 
 def build_objective(config: TuneConfig) -> BatchObjective:
     """The real objective for ``config``: the batched simulator behind the parameter codec.
 
-    To wire (the only place that needs to know the simulator, codec and baselines):
-
-    - ``episodes``: a picklable callable ``(X (p, D), seeds (s,) uint64, kinds (s,) int) ->
-      {metric: (p, s)}`` that decodes each row with the codec, builds scenario ``j`` with
-      generator ``config.scenarios.generators[kinds[j]]`` (``.type`` its registered name,
-      ``.params`` its Params) from ``numpy.random.default_rng(seeds[j])`` (its noise too),
-      rolls the p x s episodes out with ``config.robot`` and ``config.lidar``, and returns the
-      metrics listed in :mod:`tuning.cost`;
-    - ``names``: the codec's D coordinate names;
-    - ``x0``: the codec's encoding of ``config.controller.start`` (the paper baseline or the
-      controller JSON at that path);
-    - ``exporter``: vector -> deployable controller JSON.
+    Episode ``(i, j)`` decodes ``X[i]``, draws scenario ``j`` with generator
+    ``config.scenarios.generators[kinds[j]]`` from ``seeds[j]`` (its noise too) and drives it
+    with ``config.robot``, ``config.lidar`` and ``config.simulation``; the warm start is the
+    encoding of ``config.controller.start``; the exporter writes the deployable controller.
     """
-    raise NotImplementedError(
-        "the simulator objective is not wired yet: fill in tuning.objective.build_objective"
+    from tuning.simulation import SimulationEpisodes
+
+    limits = controller_limits(config)
+    episodes = SimulationEpisodes(
+        generators=tuple((g.type, g.params) for g in config.scenarios.generators),
+        rollout_config=rollout_config(config),
+        limits=limits,
     )
+    codec = ParamCodec(limits)
+    return BatchObjective(
+        episodes=episodes,
+        names=codec.names,
+        x0=start_vector(config),
+        config=config,
+        exporter=ControllerExporter(config),
+    )
+
+
+def controller_limits(config: TuneConfig) -> ControllerLimits:
+    """The feasible set of controllers for the config's robot."""
+    return ControllerLimits(max_wheel_speed_mps=config.robot.max_wheel_speed_mps)
+
+
+def rollout_config(config: TuneConfig) -> RolloutConfig:
+    """The simulator settings of a config; perception takes the lidar's range limits."""
+    sim = config.simulation
+    perception = dataclasses.replace(
+        sim.perception, range_min_m=config.lidar.range_min_m, range_max_m=config.lidar.range_max_m
+    )
+    return RolloutConfig(
+        robot=config.robot,
+        lidar=config.lidar,
+        perception=perception,
+        max_time_s=sim.max_time_s,
+        reach_m=sim.reach_m,
+        goal_tolerance_m=sim.goal_tolerance_m,
+        sensor_noise=sim.sensor_noise,
+        wheel_slip_std=sim.wheel_slip_std,
+    )
+
+
+def start_vector(config: TuneConfig) -> np.ndarray:
+    """(D,) the encoded start controller: the paper baseline, or a controller file projected
+    onto the feasible set (``tuning.warmstart``)."""
+    limits = controller_limits(config)
+    codec = ParamCodec(limits)
+    if config.controller.start == "paper":
+        from tuning.warmstart import project_params
+
+        return codec.encode(project_params(paper_baseline(), limits))
+    from tuning.warmstart import params_from_controller_file
+
+    return codec.encode(
+        params_from_controller_file(load_controller(config.controller.start), limits)
+    )
+
+
+@dataclass(frozen=True)
+class ControllerExporter:
+    """(x, path) -> the deployable controller JSON of vector ``x``, with its provenance."""
+
+    config: TuneConfig
+
+    def __call__(self, x: np.ndarray, path: Path, provenance: dict | None = None) -> None:
+        limits = controller_limits(self.config)
+        params = ParamCodec(limits).decode(np.asarray(x, dtype=float))
+        sim = self.config.simulation
+        perception = {
+            k: v
+            for k, v in dataclasses.asdict(sim.perception).items()
+            if k not in ("range_min_m", "range_max_m")
+        }  # the lidar's, at run time
+        navigation = NavigationParams(
+            waypoint_reach_m=sim.reach_m, goal_tolerance_m=sim.goal_tolerance_m
+        )
+        prov = {
+            "config": to_data(self.config),
+            "fuzzynav_version": __version__,
+            **(provenance or {}),
+        }
+        ctrl = ControllerFile.from_params(
+            params,
+            limits,
+            robot=self.config.robot,
+            lidar=self.config.lidar,
+            navigation=navigation,
+            perception=perception,
+            provenance=prov,
+        )
+        save_controller(path, ctrl)
 
 
 def _split_count(scenarios: ScenariosConfig, split: Split) -> int:

@@ -9,7 +9,8 @@ does not depend on which other episodes share its batch or its process.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from collections.abc import Sequence
+from dataclasses import dataclass, fields, replace
 from typing import Any
 
 import numpy as np
@@ -25,10 +26,17 @@ from fuzzynav.sim.world import World, stack_worlds, tile_world
 __all__ = ["SimulationEpisodes", "episode_metrics", "scenario_batch"]
 
 
-def scenario_batch(scenario: str, params: Any, seeds: np.ndarray) -> World:
-    """(S,) seeds -> a World of S episodes; episode ``j`` is drawn from ``seeds[j]`` alone."""
-    generate = get_scenario(scenario).generate
-    return stack_worlds([generate(params, 1, np.random.default_rng(int(s))) for s in seeds])
+def scenario_batch(
+    generators: Sequence[tuple[str, Any]], seeds: np.ndarray, kinds: np.ndarray | None = None
+) -> World:
+    """(S,) seeds -> a World of S episodes; episode ``j`` is drawn by generator ``kinds[j]``
+    (a registered name and its Params) from ``seeds[j]`` alone."""
+    kinds = np.zeros(len(seeds), int) if kinds is None else np.asarray(kinds, dtype=int)
+    worlds = []
+    for seed, kind in zip(seeds, kinds, strict=True):
+        name, params = generators[int(kind)]
+        worlds.append(get_scenario(name).generate(params, 1, np.random.default_rng(int(seed))))
+    return stack_worlds(worlds)
 
 
 def episode_metrics(result: RolloutResult) -> dict[str, np.ndarray]:
@@ -64,10 +72,9 @@ def _rows(params: ControllerParams, index: np.ndarray) -> ControllerParams:
 
 @dataclass(frozen=True)
 class SimulationEpisodes:
-    """Picklable ``(X (p, D), seeds (s,)) -> {metric: (p, s)}`` over the batch simulator."""
+    """Picklable ``(X (p, D), seeds (s,), kinds (s,)) -> {metric: (p, s)}`` over the simulator."""
 
-    scenario: str  # a registered scenario generator
-    scenario_params: Any  # its Params
+    generators: tuple[tuple[str, Any], ...]  # (registered scenario name, its Params)
     rollout_config: RolloutConfig  # robot, lidar, perception, time limit, noise
     limits: ControllerLimits  # the codec's feasible set
 
@@ -79,20 +86,25 @@ class SimulationEpisodes:
             _rows(params, rows), self.limits, self.rollout_config.robot.radius_m
         )
 
-    def run(self, X: np.ndarray, seeds: np.ndarray, record: bool = False) -> RolloutResult:
+    def run(
+        self,
+        X: np.ndarray,
+        seeds: np.ndarray,
+        kinds: np.ndarray | None = None,
+        record: bool = False,
+    ) -> tuple[World, RolloutResult]:
         """The rollout of every candidate on every scenario, candidate index outer."""
         X = np.atleast_2d(np.asarray(X, dtype=float))
         seeds = np.asarray(seeds, dtype=np.uint64)
-        world = tile_world(scenario_batch(self.scenario, self.scenario_params, seeds), len(X))
+        scenarios = scenario_batch(self.generators, seeds, kinds)
+        world = tile_world(scenarios, len(X))
         policy = navigator_policy(self.navigator(X, len(seeds)))
-        config = self.rollout_config
-        if record != config.record:
-            from dataclasses import replace
+        config = replace(self.rollout_config, record=record)
+        return world, rollout(world, policy, config, ScenarioNoise(seeds, len(X)))
 
-            config = replace(config, record=record)
-        return rollout(world, policy, config, ScenarioNoise(seeds, len(X)))
-
-    def __call__(self, X: np.ndarray, seeds: np.ndarray) -> dict[str, np.ndarray]:
+    def __call__(
+        self, X: np.ndarray, seeds: np.ndarray, kinds: np.ndarray | None = None
+    ) -> dict[str, np.ndarray]:
         X = np.atleast_2d(np.asarray(X, dtype=float))
-        metrics = episode_metrics(self.run(X, seeds))
+        metrics = episode_metrics(self.run(X, seeds, kinds)[1])
         return {k: v.reshape(len(X), len(seeds)) for k, v in metrics.items()}
