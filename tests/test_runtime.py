@@ -28,7 +28,7 @@ def test_runtime_imports_numpy_alone():
     code = (
         "import sys, fuzzynav.runtime\n"
         "heavy = [m for m in ('optuna', 'cvxpy', 'scipy', 'skfuzzy', 'matplotlib', 'serial',"
-        " 'rplidar', 'yaml', 'joblib') if m in sys.modules]\n"
+        " 'rplidar', 'yaml', 'joblib', 'numba') if m in sys.modules]\n"
         "print(','.join(heavy))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

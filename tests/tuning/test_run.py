@@ -4,7 +4,6 @@ import json
 from pathlib import Path
 
 import optuna
-import pytest
 import yaml
 from conftest import base_data
 from sphere import sphere_objective
@@ -82,11 +81,6 @@ def test_cli_reports_a_bad_config(tmp_path: Path, capsys) -> None:
     path.write_text(yaml.safe_dump(base_data(tmp_path, search={"population": 2})))
     assert main(["tune", str(path)]) == 2
     assert "search.population must be >= 4, got 2" in capsys.readouterr().err
-
-
-def test_unwired_objective_says_where_to_wire_it(make_config) -> None:
-    with pytest.raises(NotImplementedError, match="tuning.objective.build_objective"):
-        tuning.objective.build_objective(make_config())
 
 
 def test_cli_benchmark_times_one_generation(tmp_path: Path, monkeypatch, capsys) -> None:

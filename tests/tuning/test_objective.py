@@ -1,0 +1,90 @@
+"""The real objective: the simulator behind the codec, its warm start and its exporter."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fuzzynav.controller_file import ControllerFile, save_controller
+from fuzzynav.controllers import paper_baseline
+from fuzzynav.params import ParamCodec
+from fuzzynav.runtime import Controller
+from tuning.config import config_from_data
+from tuning.objective import build_objective, controller_limits
+
+
+def _config(tmp_path, **extra):
+    data = {
+        "name": "tiny",
+        "results_dir": str(tmp_path / "results"),
+        "scenarios": {
+            "generators": [{"type": "paper_a"}, {"type": "paper_c"}],
+            "train": {"count": 2, "seed": 0},
+            "validation": {"count": 2, "seed": 1},
+            "test": {"count": 2, "seed": 2},
+        },
+        "lidar": {"n_beams": 90},
+        "simulation": {"max_time_s": 6.0},
+        "search": {"population": 4, "generations": 1},
+        **extra,
+    }
+    return config_from_data(data)
+
+
+def test_evaluation_of_a_population(tmp_path):
+    objective = build_objective(_config(tmp_path))
+    codec = ParamCodec(controller_limits(objective.config))
+    assert objective.names == codec.names
+    np.testing.assert_allclose(objective.x0, codec.encode(paper_baseline()), atol=1e-12)
+    X = np.vstack([objective.x0, np.random.default_rng(0).random(codec.dim)])
+    ev = objective.evaluate(X, seed=5)
+    assert ev.values.shape == (2,) and np.all(np.isfinite(ev.values))
+    for name in ("path_ratio", "collision", "timeout", "clearance_m", "arrived"):
+        assert ev.metrics[name].shape == (2, 2)
+    # 6 s is too short for either route: every episode times out, none collides at the start.
+    assert ev.metrics["timeout"].all()
+    assert np.all(ev.metrics["path_ratio"] > 0.5)  # charged for the distance left
+
+
+def test_one_and_two_processes_give_the_same_metrics(tmp_path):
+    one = build_objective(_config(tmp_path))
+    two = build_objective(_config(tmp_path, n_jobs=2))
+    X = np.vstack([one.x0, np.clip(one.x0 + 0.1, 0, 1), np.clip(one.x0 - 0.1, 0, 1)])
+    a, b = one.evaluate(X, seed=3), two.evaluate(X, seed=3)
+    for name in a.metrics:
+        np.testing.assert_array_equal(a.metrics[name], b.metrics[name])
+
+
+def test_candidates_share_the_scenarios_and_their_noise(tmp_path):
+    objective = build_objective(_config(tmp_path))
+    X = np.vstack([objective.x0] * 3)
+    ev = objective.evaluate(X, seed=7)
+    for name, values in ev.metrics.items():
+        np.testing.assert_array_equal(values[0], values[1], err_msg=name)
+        np.testing.assert_array_equal(values[0], values[2], err_msg=name)
+
+
+def test_export_writes_a_controller_the_runtime_loads(tmp_path):
+    objective = build_objective(_config(tmp_path))
+    path = tmp_path / "controller.json"
+    objective.export(objective.x0, path)
+    ctrl = Controller.load(path)
+    assert ctrl.file.provenance["config"]["name"] == "tiny"
+    assert ctrl.lidar.n_beams == 90
+    np.testing.assert_allclose(ctrl.file.provenance["parameters"]["unit_vector"], objective.x0)
+
+
+def test_start_from_a_controller_file(tmp_path):
+    codec = ParamCodec()
+    params = codec.decode(np.random.default_rng(1).random(codec.dim))
+    path = tmp_path / "start.json"
+    save_controller(path, ControllerFile.from_params(params, codec.limits))
+    objective = build_objective(_config(tmp_path, controller={"start": str(path)}))
+    np.testing.assert_allclose(
+        codec.decode(objective.x0).tflc_outer_speed, params.tflc_outer_speed, atol=1e-6
+    )
+
+
+def test_unknown_simulation_key_names_the_field(tmp_path):
+    with pytest.raises(ValueError, match="simulation.max_time"):
+        _config(tmp_path, simulation={"max_time": 5})
