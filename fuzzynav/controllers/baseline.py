@@ -25,9 +25,9 @@ def paper_baseline() -> ControllerParams:
         (0.40, 0.30),  # 90: crossing away to the left: keep going, edge right
         (0.45, 0.05),  # 135: coming toward us and away left: turn right hard
         (0.45, 0.00),  # 180: head-on on our left: turn right on the right wheel
-        (0.40, 0.00),  # 225: coming toward us and across our path: turn right hard
-        (0.05, 0.05),  # 270: crossing into our path from the left: yield, let it pass
-        (0.15, 0.15),  # 315: moving ahead and across: slow down, straight
+        (0.45, 0.10),  # 225: coming toward us and across our path: turn right hard
+        (0.40, 0.30),  # 270: crossing our line from the left: get ahead out of its way
+        (0.35, 0.25),  # 315: moving ahead and across: carry on, edging right
         (0.35, 0.30),  # 360: moving our way on our left: keep pace, edge right
     ]
     return ControllerParams(
