@@ -80,6 +80,7 @@ class DriveConfig:
     startup_timeout_s: float = 5.0  # wait this long for the first scan (motor spin-up) [s]
     board_watchdog_s: float = 0.3  # the motor board's own watchdog, set at start [s]
     max_time_s: float | None = None  # stop after this long on the scan clock [s]; None: never
+    warm_up: bool = True  # one dry step on an empty scan before the wheels may move
 
     def __post_init__(self) -> None:
         for name in ("watchdog_s", "startup_timeout_s", "board_watchdog_s"):
@@ -280,6 +281,20 @@ def _controller_pose(controller: Any, cmd: Any = None) -> tuple[float, float, fl
     return x, y, theta
 
 
+def _warm_up(controller: Any, start_pose: Sequence[float], route: list[tuple[float, float]]
+             ) -> None:
+    """One step on an empty scan, then forgotten by the caller's reset.
+
+    A runtime's first step may be slow (a compiled kernel compiles on its first call); paid
+    here, with the wheels stopped and before the lidar streams, it cannot starve the loop.
+    """
+    lidar = getattr(controller, "lidar", None)
+    n_beams = int(getattr(lidar, "n_beams", 360))
+    angles = -np.pi + 2.0 * np.pi * np.arange(n_beams) / n_beams  # (R,)
+    controller.reset(pose=tuple(start_pose), waypoints=route)
+    controller.step(np.full(n_beams, np.inf), 0.0, angles=angles, ticks=(0, 0))
+
+
 def _stop_motors(motors: MotorLink) -> str | None:
     """Stop the wheels, trying twice; the error text if both attempts failed."""
     error = None
@@ -335,6 +350,8 @@ def drive(controller: Any, lidar: ScanStream, motors: MotorLink,
         motors.stop()
         motors.set_watchdog(config.board_watchdog_s)
         ticks0 = motors.read_ticks()
+        if config.warm_up:
+            _warm_up(controller, start_pose, route)
         controller.reset(pose=tuple(start_pose), waypoints=route)
         if log is not None:
             log.write(log_meta)

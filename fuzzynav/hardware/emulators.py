@@ -171,11 +171,14 @@ class SimulatedRobot:
 
 
 def world_scan_source(world: World, robot: SimulatedRobot, lidar: LidarParams | None = None,
-                      rng: np.random.Generator | None = None, episode: int = 0) -> ScanSource:
+                      rng: np.random.Generator | None = None, episode: int = 0,
+                      backend: str | None = "numpy") -> ScanSource:
     """The simulator's lidar over episode ``episode`` of ``world``, seen from ``robot``'s pose.
 
     At time t the obstacles are where ``fuzzynav.sim.obstacles`` puts them and the ranges are
     the exact ray cast through ``fuzzynav.sim.lidar.scan`` (noise and dropouts if ``rng``).
+    ``backend`` is the ray caster's (``fuzzynav.sim.backend``); numpy by default, because the
+    device thread must keep time and a compiled kernel's first call compiles for seconds.
     """
     lidar = lidar or LidarParams()
     one = take_episodes(world, slice(episode, episode + 1))
@@ -185,7 +188,7 @@ def world_scan_source(world: World, robot: SimulatedRobot, lidar: LidarParams | 
         pose = robot.pose()[None, :]  # (1, 3)
         obstacles = obstacle_state(one.obstacles, t)
         exact = cast_rays(pose, angles, one.walls, one.wall_valid, obstacles.centre_xy,
-                          obstacles.radius_m, obstacles.active)  # (1, R)
+                          obstacles.radius_m, obstacles.active, backend=backend)  # (1, R)
         return angles, sim_scan(lidar, exact, rng)[0]
 
     return source
@@ -402,6 +405,15 @@ class RPLidarA2Emulator(_PtyDevice):
         self._silent = threading.Event()
         self._rx = bytearray()
         self._rev: _Revolution | None = None
+
+    def start(self) -> RPLidarA2Emulator:
+        """Check the source once, in the caller's thread, then serve the port."""
+        angles, ranges = self.source(self.clock())
+        if np.shape(angles) != np.shape(ranges) or np.ndim(angles) != 1:
+            raise ValueError(f"scan source must return (R,) angles and (R,) ranges, got "
+                             f"{np.shape(angles)} and {np.shape(ranges)}")
+        super().start()
+        return self
 
     def silence(self, silent: bool = True) -> None:
         """Stop (or resume) all output, as a lidar whose data link stalls."""

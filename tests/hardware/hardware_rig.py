@@ -63,6 +63,7 @@ class GoToGoal:
         self.goal = tuple(waypoints[-1])
         self._last_ticks = np.zeros((1, 2))
         self.steps = 0
+        self.calls = []
 
     def step(self, ranges, t, angles=None, angle_min=None, angle_increment=None,
              range_max=None, pose=None, ticks=None) -> Command:
