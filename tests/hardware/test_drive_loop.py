@@ -236,3 +236,20 @@ def test_cli_drive_refuses_a_bad_controller_file(tmp_path, capsys) -> None:
                  "--goal", "1,1"])
     assert code == 2
     assert "cannot load" in capsys.readouterr().err
+
+
+def test_slow_first_step_is_paid_before_driving(rig: Rig) -> None:
+    """A runtime whose first step compiles for a while neither trips the watchdog nor drives
+    blind: the warm-up takes it with the wheels stopped."""
+
+    class SlowStart(GoToGoal):
+        first = True
+
+        def step(self, *args, **kwargs):
+            if SlowStart.first:
+                SlowStart.first = False
+                time.sleep(1.0)
+            return super().step(*args, **kwargs)
+
+    result = _drive(rig, SlowStart(robot=rig.robot.params, speed_mps=0.3), goal=(0.8, 0.0))
+    assert result.reason == "arrived"
