@@ -25,6 +25,7 @@ _SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "drive": ("fuzzynav.hardware.cli", "Drive the robot to a goal with a controller file."),
     "plot-log": ("fuzzynav.plots.drive_log", "Draw a drive log as a PNG."),
     "export": ("fuzzynav.export_cli", "Write a controller's fuzzy systems as FLL or .fis files."),
+    "simulate": ("fuzzynav.simulate_cli", "Drive a controller through a scenario and draw it."),
 }
 
 

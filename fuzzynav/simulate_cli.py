@@ -1,0 +1,101 @@
+"""``fuzzynav simulate``: drive a controller through a registered scenario and draw it.
+
+    fuzzynav simulate paper_b --out fig7b.png
+    fuzzynav simulate warehouse --controller results/warehouse/controller.json --seed 3 --gif
+
+The picture is the paper's Fig. 7: the robot's path coloured by the active controller, the
+obstacles' paths, and the zones where the controller switched.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from pathlib import Path
+
+HELP = "Drive a controller through a scenario and draw it (like the paper's Fig. 7)."
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "scenario", help="a registered scenario: paper_a, paper_b, paper_c, warehouse, library"
+    )
+    parser.add_argument(
+        "--controller",
+        type=Path,
+        default=None,
+        help="controller JSON (default: the paper baseline)",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="scenario and noise seed")
+    parser.add_argument("--max-time", type=float, default=90.0, help="episode limit [s]")
+    parser.add_argument("--out", type=Path, default=None, help="PNG path (default: SCENARIO.png)")
+    parser.add_argument("--gif", action="store_true", help="also write an animated GIF")
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from fuzzynav.controller_file import ControllerFileError, load_controller
+    from fuzzynav.controllers import FuzzyNavigator, paper_baseline
+    from fuzzynav.params import ControllerLimits
+    from fuzzynav.plots.trajectory import ZoneStyle, animate_episode, plot_episode
+    from fuzzynav.runtime import perception_params
+    from fuzzynav.sim.policies import navigator_policy
+    from fuzzynav.sim.rollout import RolloutConfig, rollout
+    from fuzzynav.sim.scenarios import get_scenario
+
+    try:
+        scenario = get_scenario(args.scenario)
+    except KeyError as exc:
+        print(f"fuzzynav simulate: {exc.args[0]}", file=sys.stderr)
+        return 2
+    config = RolloutConfig(max_time_s=args.max_time, record=True)
+    if args.controller is None:
+        params = paper_baseline()
+        nav = FuzzyNavigator.from_params(params, ControllerLimits())
+        zones = ZoneStyle(
+            obstacle_radius_m=float(params.obstacle_radius_m),
+            gamma_m=float(params.gamma_m),
+            horizon_s=float(params.horizon_s),
+        )
+        name = "paper baseline"
+    else:
+        try:
+            ctrl = load_controller(args.controller)
+        except ControllerFileError as exc:
+            print(f"fuzzynav simulate: {exc}", file=sys.stderr)
+            return 2
+        nav = ctrl.navigator()
+        n = ctrl.navigation
+        config = dataclasses.replace(
+            config,
+            robot=ctrl.robot,
+            lidar=ctrl.lidar,
+            perception=perception_params(ctrl),
+            reach_m=n.waypoint_reach_m,
+            goal_tolerance_m=n.goal_tolerance_m,
+        )
+        zones = ZoneStyle(
+            obstacle_radius_m=n.obstacle_radius_m,
+            robot_radius_m=ctrl.robot.radius_m,
+            gamma_m=n.gamma_m,
+            horizon_s=n.horizon_s,
+            obstacle_speed_max_mps=n.obstacle_speed_max_mps,
+        )
+        name = args.controller.name
+    world = scenario.generate(scenario.params_type(), 1, np.random.default_rng(args.seed))
+    result = rollout(world, navigator_policy(nav), config, rng=args.seed)
+    m = result.metrics
+    outcome = "arrived" if m.arrived[0] else "collided" if m.collided[0] else "timed out"
+    title = (
+        f"{args.scenario} (seed {args.seed}), {name}: {outcome}, path ratio {m.path_ratio[0]:.2f}"
+    )
+    out = args.out or Path(f"{args.scenario}.png")
+    plot_episode(world, result.trajectory, 0, out, zones=zones, title=title)
+    print(f"{title}\nwrote {out}")
+    if args.gif:
+        gif = out.with_suffix(".gif")
+        animate_episode(world, result.trajectory, gif)
+        print(f"wrote {gif}")
+    return 0

@@ -1,0 +1,33 @@
+"""``fuzzynav simulate`` draws a scenario, with the baseline or a controller file."""
+
+from __future__ import annotations
+
+from fuzzynav.cli import main
+from fuzzynav.controller_file import ControllerFile, save_controller
+from fuzzynav.controllers import paper_baseline
+from fuzzynav.params import ControllerLimits
+
+
+def test_simulate_draws_the_baseline(tmp_path, capsys):
+    out = tmp_path / "a.png"
+    assert main(["simulate", "paper_a", "--max-time", "3", "--out", str(out)]) == 0
+    assert out.stat().st_size > 10_000
+    assert "paper_a (seed 0), paper baseline: timed out" in capsys.readouterr().out
+
+
+def test_simulate_a_controller_file_with_a_gif(tmp_path):
+    path = tmp_path / "c.json"
+    save_controller(path, ControllerFile.from_params(paper_baseline(), ControllerLimits()))
+    out = tmp_path / "c.png"
+    assert main(["simulate", "paper_c", "--controller", str(path), "--max-time", "2",
+                 "--out", str(out), "--gif"]) == 0
+    assert out.exists() and out.with_suffix(".gif").stat().st_size > 0
+
+
+def test_unknown_scenario_and_bad_file_are_clear_errors(tmp_path, capsys):
+    assert main(["simulate", "office"]) == 2
+    assert "unknown scenario 'office'" in capsys.readouterr().err
+    bad = tmp_path / "bad.json"
+    bad.write_text("{}")
+    assert main(["simulate", "paper_a", "--controller", str(bad)]) == 2
+    assert "format" in capsys.readouterr().err
