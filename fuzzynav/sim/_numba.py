@@ -108,13 +108,14 @@ def cast_rays(pose, angles, walls, wall_valid, centre_xy, radius_m, active, even
 
 
 @numba.njit(cache=True)
-def _detect(ranges, angles, pose, range_min, range_max, max_gap, break_d, break_f, min_r, max_r,
-            extent_m, k_slots, out_c, out_r, out_rho, out_s, out_v):
+def _detect(ranges, angles, ca, sa, pose, range_min, range_max, max_gap, break_d, break_f, min_r,
+            max_r, extent_m, k_slots, out_c, out_r, out_rho, out_s, out_v):
     batch, n = ranges.shape
     step = 2.0 * math.pi / n
     ok = np.empty(n, np.bool_)
     px = np.empty(n)
     py = np.empty(n)
+    d0 = np.empty(n)
     start = np.empty(n, np.bool_)
     q_rho = np.empty(n)
     q_cx = np.empty(n)
@@ -124,13 +125,13 @@ def _detect(ranges, angles, pose, range_min, range_max, max_gap, break_d, break_
     members = np.empty(n, np.int64)
     for b in range(batch):
         x0, y0, th = pose[b, 0], pose[b, 1], pose[b, 2]
-        for i in range(n):
+        ct, st = math.cos(th), math.sin(th)
+        for i in range(n):  # the body-frame beam directions rotated by the heading: no trig
             r = ranges[b, i]
             ok[i] = math.isfinite(r) and r >= range_min and r < range_max
             rr = r if ok[i] else 0.0
-            phi = th + angles[b, i]
-            px[i] = x0 + rr * math.cos(phi)
-            py[i] = y0 + rr * math.sin(phi)
+            px[i] = x0 + rr * (ca[b, i] * ct - sa[b, i] * st)
+            py[i] = y0 + rr * (sa[b, i] * ct + ca[b, i] * st)
         first = -1
         for i in range(n):  # Step 2: links to the nearest valid predecessor
             linked = False
@@ -174,15 +175,15 @@ def _detect(ranges, angles, pose, range_min, range_max, max_gap, break_d, break_
             fx, fy = px[members[0]], py[members[0]]
             reach = 0.0
             for a in range(n_mem):
-                reach = max(reach, math.hypot(px[members[a]] - fx, py[members[a]] - fy))
+                d0[a] = math.hypot(px[members[a]] - fx, py[members[a]] - fy)
+                reach = max(reach, d0[a])
             struct = reach > extent_m
             reach = 0.0
             p0 = 0
             num_prev = 0.0
             for a in range(n_mem + 1):
                 if a < n_mem:
-                    i = members[a]
-                    reach = max(reach, math.hypot(px[i] - fx, py[i] - fy))
+                    reach = max(reach, d0[a])
                     num = math.floor(reach / (2.0 * max_r))
                     if a == 0 or num == num_prev:
                         num_prev = num
@@ -233,8 +234,10 @@ def detect(params, ranges_m, angles, est_pose):
     k = int(params.n_slots)
     out = (np.empty((batch, k, 2)), np.empty((batch, k)), np.empty((batch, k)),
            np.empty((batch, k), np.bool_), np.empty((batch, k), np.bool_))
-    _detect(np.ascontiguousarray(ranges_m, dtype=np.float64),
-            np.ascontiguousarray(np.broadcast_to(angles, (batch, n_beams)), dtype=np.float64),
+    angles = np.asarray(angles, dtype=np.float64)
+    shape = (batch, n_beams)  # (R,) angles are broadcast (stride 0), not copied
+    _detect(np.ascontiguousarray(ranges_m, dtype=np.float64), np.broadcast_to(angles, shape),
+            np.broadcast_to(np.cos(angles), shape), np.broadcast_to(np.sin(angles), shape),
             np.ascontiguousarray(est_pose, dtype=np.float64), float(params.range_min_m),
             float(params.range_max_m), int(params.max_gap_beams), float(params.break_distance_m),
             float(params.break_angle_factor), float(params.min_radius_m),

@@ -182,9 +182,10 @@ def detect(params: PerceptionParams, ranges_m: np.ndarray, angles_rad: np.ndarra
         valid = np.isfinite(ranges_m) & (ranges_m >= params.range_min_m) & (
             ranges_m < params.range_max_m)  # (B, R)
     r = np.where(valid, ranges_m, 0.0)
-    phi = est_pose[:, 2:3] + angles  # (B, R) world-frame beam direction [rad]
-    px = est_pose[:, 0:1] + r * np.cos(phi)  # (B, R) world-frame return [m]
-    py = est_pose[:, 1:2] + r * np.sin(phi)
+    ca, sa = np.cos(angles_rad), np.sin(angles_rad)  # (R,) or (B, R) body-frame directions
+    ct, st = np.cos(est_pose[:, 2:3]), np.sin(est_pose[:, 2:3])  # (B, 1)
+    px = est_pose[:, 0:1] + r * (ca * ct - sa * st)  # (B, R) world-frame return [m]
+    py = est_pose[:, 1:2] + r * (sa * ct + ca * st)
     step = 2.0 * math.pi / n_beams  # nominal beam step [rad]
 
     # Step 2: link each return to the previous return within max_gap_beams + 1 beams.
