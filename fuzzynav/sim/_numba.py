@@ -14,7 +14,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["cast_rays", "detect"]
+__all__ = ["associate", "cast_rays", "detect"]
 
 _INSIDE_MARGIN = 1e-9  # as fuzzynav.sim.lidar._INSIDE_MARGIN
 
@@ -242,4 +242,118 @@ def detect(params, ranges_m, angles, est_pose):
             float(params.range_max_m), int(params.max_gap_beams), float(params.break_distance_m),
             float(params.break_angle_factor), float(params.min_radius_m),
             float(params.max_radius_m), float(params.structure_extent_m), k, *out)
+    return out
+
+
+@numba.njit(cache=True)
+def _associate(t, c_old, v_old, p_old, t_old, n_old, valid_old, det_c, det_r, det_s, det_v,
+               gate_m, q, r_meas, p_v0, max_speed, out_c, out_r, out_v, out_p, out_t, out_n,
+               out_s, out_valid):
+    batch, k = det_v.shape
+    cost = np.empty((k, k))
+    track_of_det = np.empty(k, np.int64)
+    taken = np.empty(k, np.bool_)
+    free = np.empty(k, np.int64)
+    for b in range(batch):
+        for ti in range(k):  # Step 5: gated distances from the predicted centres
+            dtt = max(t[b] - t_old[b, ti], 0.0)
+            pred_x = c_old[b, ti, 0] + v_old[b, ti, 0] * dtt
+            pred_y = c_old[b, ti, 1] + v_old[b, ti, 1] * dtt
+            for di in range(k):
+                d = math.hypot(pred_x - det_c[b, di, 0], pred_y - det_c[b, di, 1])
+                ok = valid_old[b, ti] and det_v[b, di] and d <= gate_m
+                cost[ti, di] = d if ok else np.inf
+        for di in range(k):
+            track_of_det[di] = -1
+            taken[di] = False
+        for _ in range(k):  # greedy: the globally nearest pair first, ties in flat order
+            best, bt, bd = np.inf, -1, -1
+            for ti in range(k):
+                for di in range(k):
+                    if cost[ti, di] < best:
+                        best, bt, bd = cost[ti, di], ti, di
+            if bt < 0:
+                break
+            track_of_det[bd] = bt
+            taken[bt] = True
+            for a in range(k):
+                cost[bt, a] = np.inf
+                cost[a, bd] = np.inf
+        n_free = 0
+        for s in range(k):  # free slots, in slot order
+            if not taken[s]:
+                free[n_free] = s
+                n_free += 1
+        for s in range(k):
+            out_c[b, s, 0] = 0.0
+            out_c[b, s, 1] = 0.0
+            out_r[b, s] = 0.0
+            out_v[b, s, 0] = 0.0
+            out_v[b, s, 1] = 0.0
+            out_p[b, s, 0] = 0.0
+            out_p[b, s, 1] = 0.0
+            out_p[b, s, 2] = 0.0
+            out_t[b, s] = 0.0
+            out_n[b, s] = 0
+            out_s[b, s] = False
+            out_valid[b, s] = False
+        n_new = 0
+        for di in range(k):  # Step 6: per-axis constant-velocity Kalman update
+            if not det_v[b, di]:
+                continue
+            ti = track_of_det[di]
+            if ti >= 0:
+                slot = ti
+            else:
+                slot = free[n_new]
+                n_new += 1
+            cx, cy = det_c[b, di, 0], det_c[b, di, 1]
+            vx, vy = 0.0, 0.0
+            pp, pv, vv = r_meas, 0.0, p_v0
+            if ti >= 0 and not det_s[b, di]:
+                dt = max(t[b] - t_old[b, ti], 0.0)
+                dt2 = dt * dt
+                p_pp = (p_old[b, ti, 0] + 2.0 * dt * p_old[b, ti, 1] + dt2 * p_old[b, ti, 2]
+                        + q * dt2 * dt2 / 4.0)
+                p_pv = p_old[b, ti, 1] + dt * p_old[b, ti, 2] + q * dt2 * dt / 2.0
+                p_vv = p_old[b, ti, 2] + q * dt2
+                gain_p = p_pp / (p_pp + r_meas)
+                gain_v = p_pv / (p_pp + r_meas)
+                ix = cx - (c_old[b, ti, 0] + v_old[b, ti, 0] * dt)
+                iy = cy - (c_old[b, ti, 1] + v_old[b, ti, 1] * dt)
+                cx = cx - (1.0 - gain_p) * ix
+                cy = cy - (1.0 - gain_p) * iy
+                vx = v_old[b, ti, 0] + gain_v * ix
+                vy = v_old[b, ti, 1] + gain_v * iy
+                pp, pv, vv = (1.0 - gain_p) * p_pp, (1.0 - gain_p) * p_pv, p_vv - gain_v * p_pv
+                scale = min(1.0, max_speed / max(math.hypot(vx, vy), 1e-300))
+                vx, vy = vx * scale, vy * scale
+            out_c[b, slot, 0] = cx
+            out_c[b, slot, 1] = cy
+            out_r[b, slot] = det_r[b, di]
+            out_v[b, slot, 0] = vx
+            out_v[b, slot, 1] = vy
+            out_p[b, slot, 0] = pp
+            out_p[b, slot, 1] = pv
+            out_p[b, slot, 2] = vv
+            out_t[b, slot] = t[b]
+            out_n[b, slot] = n_old[b, ti] + 1 if ti >= 0 else 1
+            out_s[b, slot] = det_s[b, di]
+            out_valid[b, slot] = True
+
+
+def associate(params, state, det, t):
+    """Steps 5-6 of ``fuzzynav.sim.perception`` compiled: the arrays of the new ``TrackState``
+    (centre, radius, velocity, cov, t_last, n_updates, structure, valid)."""
+    batch, k = det.valid.shape
+    out = (np.empty((batch, k, 2)), np.empty((batch, k)), np.empty((batch, k, 2)),
+           np.empty((batch, k, 3)), np.empty((batch, k)), np.empty((batch, k), np.int64),
+           np.empty((batch, k), np.bool_), np.empty((batch, k), np.bool_))
+    f64, c = np.float64, np.ascontiguousarray
+    _associate(c(t, f64), c(state.centre_xy, f64), c(state.velocity_xy, f64), c(state.cov, f64),
+               c(state.t_last_s, f64), c(state.n_updates, np.int64), c(state.valid, np.bool_),
+               c(det.centre_xy, f64), c(det.radius_m, f64), c(det.structure, np.bool_),
+               c(det.valid, np.bool_), float(params.gate_m), float(params.accel_noise_mps2) ** 2,
+               float(params.centre_noise_std_m) ** 2, float(params.initial_speed_std_mps) ** 2,
+               float(params.max_speed_mps), *out)
     return out

@@ -159,7 +159,7 @@ def perceive(
     """
     det = detect(params, ranges_m, angles_rad, est_pose, backend)
     t = np.broadcast_to(np.asarray(t_s, dtype=float), (est_pose.shape[0],))
-    new = _associate(params, state, det, t)
+    new = _associate(params, state, det, t, backend)
     return new, new.estimates()
 
 
@@ -279,11 +279,25 @@ def detect(params: PerceptionParams, ranges_m: np.ndarray, angles_rad: np.ndarra
 
 
 def _associate(params: PerceptionParams, state: TrackState, det: Detections,
-               t: np.ndarray) -> TrackState:
-    """Steps 5-6: match detections to tracks, update slots and velocities."""
+               t: np.ndarray, backend: str | None = None) -> TrackState:
+    """Steps 5-6: match detections to tracks, update slots and velocities.
+
+    ``backend`` as for :func:`detect`; the numba kernel is :func:`_associate_numpy` compiled.
+    """
     batch, k = det.valid.shape
     if state.valid.shape != (batch, k):
         raise ValueError(f"perception state has shape {state.valid.shape}, scan needs {(batch, k)}")
+    if resolve_backend(backend) == "numba":
+        from fuzzynav.sim import _numba
+
+        return TrackState(*_numba.associate(params, state, det, t))
+    return _associate_numpy(params, state, det, t)
+
+
+def _associate_numpy(params: PerceptionParams, state: TrackState, det: Detections,
+                     t: np.ndarray) -> TrackState:
+    """The numpy reference of :func:`_associate`."""
+    batch, k = det.valid.shape
     rows = np.arange(batch)
     dt_track = t[:, None] - state.t_last_s  # (B, K) [s]
     predicted = state.centre_xy + state.velocity_xy * np.maximum(dt_track, 0.0)[..., None]

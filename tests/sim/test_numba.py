@@ -13,7 +13,7 @@ from fuzzynav.sim.backend import numba_available, resolve_backend
 from fuzzynav.sim.bench import bench_world
 from fuzzynav.sim.lidar import beam_angles, cast_rays, scan
 from fuzzynav.sim.obstacles import obstacle_state
-from fuzzynav.sim.perception import PerceptionParams, detect
+from fuzzynav.sim.perception import PerceptionParams, TrackState, _associate, detect, perceive
 
 needs_numba = pytest.mark.skipif(not numba_available(), reason="numba is not installed "
                                  "(the optional 'fast' extra)")
@@ -93,3 +93,54 @@ def test_numba_detect_equals_numpy(n_beams, gap):
         for name in ("centre_xy", "radius_m", "range_m"):
             np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), rtol=0,
                                        atol=1e-12, err_msg=name)
+
+
+def _assert_tracks_equal(fast, ref):
+    for name in ("valid", "structure", "n_updates"):
+        assert np.array_equal(getattr(fast, name), getattr(ref, name)), name
+    for name in ("centre_xy", "radius_m", "velocity_xy", "cov", "t_last_s"):
+        np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), rtol=0, atol=1e-12,
+                                   err_msg=name)
+
+
+@needs_numba
+@pytest.mark.parametrize("n_slots", [3, 10])
+def test_numba_associate_equals_numpy(n_slots):
+    """Scan after scan of a moving warehouse: each step both kernels update the same tracks."""
+    lidar = LidarParams(n_beams=200, dropout_prob=0.05)
+    angles = beam_angles(lidar)
+    params = PerceptionParams(n_slots=n_slots, gate_m=0.8)
+    world = bench_world(6, n_moving=5, seed=1)
+    rng = np.random.default_rng(2)
+    pose = np.column_stack([world.start_pose[:, :2], rng.uniform(-3.0, 3.0, 6)])
+    ref = TrackState.empty(6, n_slots)
+    matched = 0
+    for k, t in enumerate(np.cumsum(rng.uniform(0.05, 0.15, 8))):
+        obs = obstacle_state(world.obstacles, 5.0 + t)
+        pose = pose + rng.normal(0.0, 0.02, pose.shape)
+        ranges = scan(lidar, cast_rays(pose, angles, world.walls, world.wall_valid,
+                                       obs.centre_xy, obs.radius_m, obs.active), rng)
+        det = detect(params, ranges, angles, pose, backend="numpy")
+        times = np.full(6, t)
+        times[0] += 0.05 * k  # irregular intervals for one episode
+        new = _associate(params, ref, det, times, backend="numpy")
+        _assert_tracks_equal(_associate(params, ref, det, times, backend="numba"), new)
+        matched += int(((new.n_updates > 1) & ~new.structure).sum())
+        ref = new
+    assert matched > 10  # the Kalman branch ran, not only new tracks
+
+
+@needs_numba
+def test_numba_perceive_chain_equals_numpy():
+    """Detection and association together, each backend carrying its own tracks."""
+    lidar = LidarParams(n_beams=400)
+    angles = beam_angles(lidar)
+    params = PerceptionParams(n_slots=10)
+    rng = np.random.default_rng(4)
+    states = {b: TrackState.empty(6, 10) for b in ("numpy", "numba")}
+    for k in range(6):
+        pose, *rest = _warehouse_scene(seed=k % 2)
+        ranges = scan(lidar, cast_rays(pose, angles, *rest), rng)
+        for b in states:
+            states[b], _ = perceive(params, states[b], ranges, angles, pose, 0.1 * k, backend=b)
+        _assert_tracks_equal(states["numba"], states["numpy"])
