@@ -1,0 +1,227 @@
+"""The Dynamic Window Approach (Fox, Burgard and Thrun 1997), vectorised over the batch.
+
+Each control period, for every episode:
+
+1. the dynamic window: each wheel can reach ``current +- a_max T_s`` within the speed limit, so
+   the window is a box in wheel-speed space; it is sampled on an ``n x n`` grid (left outer,
+   right inner), N = n^2 candidate commands, each a (v, omega) pair;
+2. each candidate is followed as a circular arc for ``horizon_s`` (T points, exact arcs) and the
+   perceived obstacles move on with their estimated velocities;
+3. admissible velocities (Fox et al., Sec. 4.2): the robot can brake to rest before the first
+   contact along its arc, ``|v| <= sqrt(2 a_max d_hit)``, with ``d_hit`` the travel to the last
+   arc point before contact less two periods of reaction (the speed estimate is one period
+   old, the command acts over the next one), so a candidate whose first point touches must
+   be a standstill;
+   contact counts at the robot radius plus ``safety_margin_m``;
+4. the objective (Fox et al., Eq. 13, without the smoothing of each term across the window)
+   ``G = heading_weight * heading + clearance_weight * clearance + velocity_weight * velocity
+   + progress_weight * progress`` over the admissible candidates, where ``heading`` is
+   1 - |bearing error to the waypoint at the arc's end| / pi, ``clearance`` is the smallest gap
+   along the arc capped at ``clearance_cap_m`` and divided by it, ``velocity`` is v / v_max and
+   ``progress`` is the distance gained toward the waypoint divided by ``v_max horizon_s``;
+5. the best candidate's wheel speeds are the command; with no admissible candidate the command
+   is a stop (the wheel limits then brake as hard as allowed).
+
+The progress term is ours: with only the heading term the robot circles a goal it must reach
+within a few centimetres. DWA sees what the fuzzy controller sees: the estimated pose and wheel
+speeds, the current waypoint, and the perceived obstacles (walls as chains of circles).
+Shape letters: B episodes, N candidate commands, T arc points, K obstacle slots.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fuzzynav.controllers.navigator import MODE_ARRIVED, MODE_TFLC
+from fuzzynav.robot import RobotParams
+from fuzzynav.sim.rollout import Action, Observation, Policy
+
+__all__ = ["DWA_BOUNDS", "DWA_FORMAT", "DwaCodec", "DwaParams", "arc_points", "dwa_policy",
+           "load_dwa_weights", "save_dwa_weights"]
+
+DWA_FORMAT = "fuzzynav-dwa/1"
+
+# name -> (low, high): the box the tuner searches; every point in it is a valid DWA.
+DWA_BOUNDS: dict[str, tuple[float, float]] = {
+    "heading_weight": (0.0, 5.0),  # [-]
+    "clearance_weight": (0.0, 5.0),  # [-]
+    "velocity_weight": (0.0, 5.0),  # [-]
+    "progress_weight": (0.0, 5.0),  # [-]
+    "horizon_s": (0.5, 4.0),  # [s]
+    "clearance_cap_m": (0.1, 2.0),  # [m]
+    "safety_margin_m": (0.0, 0.3),  # [m]
+}
+
+
+@dataclass(frozen=True)
+class DwaParams:
+    """DWA's weights; the defaults are hand-set, the tuner searches :data:`DWA_BOUNDS`."""
+
+    heading_weight: float = 1.0  # alpha, alignment with the waypoint at the arc's end [-]
+    clearance_weight: float = 1.0  # beta, distance to the nearest obstacle on the arc [-]
+    velocity_weight: float = 0.5  # gamma, forward speed [-]
+    progress_weight: float = 1.0  # distance gained toward the waypoint [-]
+    horizon_s: float = 2.0  # how far ahead each arc is followed [s]
+    clearance_cap_m: float = 1.0  # gaps beyond this score as this [m]
+    safety_margin_m: float = 0.05  # added to the robot radius for contact [m]
+
+    def __post_init__(self) -> None:
+        for name, (low, high) in DWA_BOUNDS.items():
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value)
+                    and low <= value <= high):
+                raise ValueError(f"dwa.{name} must be a number in [{low}, {high}], got {value!r}")
+
+    @staticmethod
+    def from_mapping(weights: Mapping[str, Any] | None) -> DwaParams:
+        """Named weights (missing names take their defaults); unknown names are errors."""
+        if weights is None:
+            return DwaParams()
+        known = {f.name for f in fields(DwaParams)}
+        unknown = sorted(set(weights) - known)
+        if unknown:
+            raise ValueError(f"dwa: unknown weight(s) {unknown}; known: {sorted(known)}")
+        return DwaParams(**dict(weights))
+
+
+class DwaCodec:
+    """The flat unit-box vector of :class:`DwaParams`: names, bounds, encode/decode (linear)."""
+
+    names: tuple[str, ...] = tuple(DWA_BOUNDS)
+    low = np.array([b[0] for b in DWA_BOUNDS.values()])
+    high = np.array([b[1] for b in DWA_BOUNDS.values()])
+
+    def encode(self, params: DwaParams) -> np.ndarray:
+        """(D,) in [0, 1]."""
+        x = np.array([getattr(params, n) for n in self.names], dtype=float)
+        return (x - self.low) / (self.high - self.low)
+
+    def decode(self, x: np.ndarray) -> DwaParams:
+        """The weights of a vector (D,); it is clipped to the unit box first."""
+        u = np.clip(np.asarray(x, dtype=float), 0.0, 1.0)
+        if u.shape != (len(self.names),):
+            raise ValueError(f"a DWA vector has shape ({len(self.names)},), got {u.shape}")
+        values = self.low + u * (self.high - self.low)
+        return DwaParams(**{n: float(v) for n, v in zip(self.names, values, strict=True)})
+
+
+def arc_points(pose: np.ndarray, v_mps: np.ndarray, omega_radps: np.ndarray,
+               t_s: np.ndarray) -> np.ndarray:
+    """Poses (B, N, T, 3) after following (v, omega) (B, N) from ``pose`` (B, 3) for times
+    ``t_s`` (T,): the exact arc, written with the chord so that omega -> 0 is a straight line."""
+    phi = omega_radps[..., None] * t_s  # (B, N, T) [rad]
+    chord = v_mps[..., None] * t_s * np.sinc(phi / (2.0 * np.pi))  # 2 v sin(phi/2) / omega [m]
+    mid = pose[:, None, None, 2] + 0.5 * phi  # heading of the chord [rad]
+    x = pose[:, None, None, 0] + chord * np.cos(mid)
+    y = pose[:, None, None, 1] + chord * np.sin(mid)
+    return np.stack([x, y, pose[:, None, None, 2] + phi], axis=-1)
+
+
+def dwa_policy(robot: RobotParams, params: DwaParams | None = None,
+               samples_per_wheel: int = 7, n_points: int = 8) -> Policy:
+    """The DWA policy for ``robot``'s wheel limits (module docstring, steps 1-5).
+
+    Args:
+        samples_per_wheel: n, grid points per wheel over its window (N = n^2 candidates).
+        n_points: T, points along each arc, evenly over ``(0, horizon_s]``.
+    """
+    p = params or DwaParams()
+    if samples_per_wheel < 2 or n_points < 1:
+        raise ValueError("dwa: samples_per_wheel must be >= 2 and n_points >= 1")
+    vmax = robot.max_wheel_speed_mps  # [m/s]
+    amax = robot.max_wheel_accel_mps2  # [m/s^2]
+    dv = amax * robot.control_period_s  # reachable change of a wheel in one period [m/s]
+    track = robot.track_width_m  # [m]
+    u = np.linspace(0.0, 1.0, samples_per_wheel)
+    u_left, u_right = (a.ravel() for a in np.meshgrid(u, u, indexing="ij"))  # (N,) left outer
+    t = p.horizon_s * np.arange(1, n_points + 1) / n_points  # (T,) [s]
+    t_before = np.concatenate([[0.0], t[:-1]])  # (T,) the point before each one [s]
+    contact_m = robot.radius_m + p.safety_margin_m  # [m]
+    # Braking starts late by two periods: the speed estimate is one period old and the
+    # command acts over the next one [s].
+    reaction_s = 2.0 * robot.control_period_s
+
+    def policy(obs: Observation) -> Action:
+        wheels = obs.est_wheel_speeds_mps  # (B, 2) [m/s]
+        lo = np.maximum(wheels - dv, -vmax)
+        hi = np.minimum(wheels + dv, vmax)
+        left = lo[:, :1] + (hi[:, :1] - lo[:, :1]) * u_left  # (B, N) [m/s]
+        right = lo[:, 1:] + (hi[:, 1:] - lo[:, 1:]) * u_right  # (B, N) [m/s]
+        v = 0.5 * (left + right)  # (B, N) [m/s]
+        omega = (right - left) / track  # (B, N) [rad/s]
+        arc = arc_points(obs.est_pose, v, omega, t)  # (B, N, T, 3)
+
+        o = obs.obstacles
+        centre = o.centre_xy[:, None, :, :] + o.velocity_xy[:, None, :, :] * t[None, :, None,
+                                                                                 None]
+        # centre: (B, T, K, 2) predicted obstacle centres [m]
+        d = arc[:, :, :, None, :2] - centre[:, None]  # (B, N, T, K, 2)
+        gap = np.hypot(d[..., 0], d[..., 1]) - o.radius_m[:, None, None, :] - contact_m
+        gap = np.where(o.valid[:, None, None, :], gap, np.inf).min(axis=-1,
+                                                                  initial=np.inf)  # (B, N, T)
+        hit = gap <= 0.0
+        first = np.argmax(hit, axis=-1)  # (B, N) index of the first contact point
+        # Free travel: up to the last point before the first contact [m].
+        d_hit = np.where(hit.any(axis=-1), np.abs(v) * (t_before[first] - reaction_s), np.inf)
+        admissible = np.abs(v) <= np.sqrt(2.0 * amax * np.maximum(d_hit, 0.0))  # Eq. (12)
+
+        target = obs.target_xy[:, None, :]  # (B, 1, 2)
+        end = arc[:, :, -1]  # (B, N, 3)
+        to_target = target - end[..., :2]
+        bearing = np.arctan2(to_target[..., 1], to_target[..., 0]) - end[..., 2]
+        bearing = (bearing + np.pi) % (2.0 * np.pi) - np.pi  # (B, N) [rad]
+        heading = 1.0 - np.abs(bearing) / np.pi
+        clearance = np.clip(gap.min(axis=-1), 0.0, p.clearance_cap_m) / p.clearance_cap_m
+        velocity = v / vmax
+        d_now = np.hypot(*(obs.target_xy - obs.est_pose[:, :2]).T)[:, None]  # (B, 1) [m]
+        progress = (d_now - np.hypot(to_target[..., 0], to_target[..., 1])) / (vmax * p.horizon_s)
+        score = (p.heading_weight * heading + p.clearance_weight * clearance
+                 + p.velocity_weight * velocity + p.progress_weight * progress)
+        score = np.where(admissible, score, -np.inf)  # (B, N)
+
+        best = np.argmax(score, axis=1)  # (B,)
+        rows = np.arange(best.shape[0])
+        command = np.stack([left[rows, best], right[rows, best]], axis=1)  # (B, 2) [m/s]
+        command = np.where(admissible.any(axis=1)[:, None], command, 0.0)
+        command = np.where(obs.arrived[:, None], 0.0, command)
+        mode = np.where(obs.arrived, MODE_ARRIVED, MODE_TFLC).astype(np.int8)
+        return Action(wheel_speeds_mps=command, mode=mode)
+
+    return policy
+
+
+def save_dwa_weights(path: str | Path, params: DwaParams,
+                     provenance: Mapping[str, Any] | None = None) -> None:
+    """Write ``params`` as a small JSON file (format ``fuzzynav-dwa/1``)."""
+    doc = {"format": DWA_FORMAT, "weights": asdict(params), "provenance": dict(provenance or {})}
+    Path(path).write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+
+
+def load_dwa_weights(path: str | Path) -> DwaParams:
+    """Read and validate a DWA weights file; every weight must be present and in bounds."""
+    try:
+        doc = json.loads(Path(path).read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path}: not JSON ({exc})") from exc
+    if not isinstance(doc, dict) or doc.get("format") != DWA_FORMAT:
+        raise ValueError(f"{path}: format must be {DWA_FORMAT!r}")
+    unknown = sorted(set(doc) - {"format", "weights", "provenance"})
+    if unknown:
+        raise ValueError(f"{path}: unknown key(s) {unknown}")
+    weights = doc.get("weights")
+    if not isinstance(weights, dict):
+        raise ValueError(f"{path}: weights must be a mapping")
+    missing = sorted(set(DWA_BOUNDS) - set(weights))
+    if missing:
+        raise ValueError(f"{path}: weights is missing {missing}")
+    try:
+        return DwaParams.from_mapping(weights)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{path}: {exc}") from exc
