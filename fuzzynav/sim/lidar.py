@@ -18,11 +18,13 @@ Shape letters: B episodes, R beams, S wall segments, K obstacles, N (primitive, 
 from __future__ import annotations
 
 import math
+from functools import partial
 
 import numpy as np
 
 from fuzzynav.robot import LidarParams
 from fuzzynav.sim.backend import resolve_backend
+from fuzzynav.sim.noise import ScenarioNoise, range_perturbation
 
 __all__ = ["beam_angles", "cast_rays", "scan"]
 
@@ -156,15 +158,25 @@ def _cast_chunk(pose, angles, even, walls, wall_valid, centre_xy, radius_m, acti
     return best.reshape(batch, n_beams)
 
 
-def scan(params: LidarParams, exact_m: np.ndarray, rng: np.random.Generator | None) -> np.ndarray:
+def scan(params: LidarParams, exact_m: np.ndarray,
+         rng: np.random.Generator | ScenarioNoise | None) -> np.ndarray:
     """The scan the sensor reports for exact ranges (B, R): noise, dropouts and range limits.
 
-    With ``rng`` None the scan is noiseless and has no dropouts (range limits still apply).
+    With ``rng`` None the scan is noiseless and has no dropouts (range limits still apply). The
+    error is :func:`fuzzynav.sim.noise.range_perturbation`; a ScenarioNoise draws it once per
+    scenario and it is broadcast over the candidates that share the scenario.
     """
-    ranges = exact_m
-    if rng is not None:
-        noise = rng.standard_normal(exact_m.shape) * params.range_noise_std_m  # (B, R) [m]
-        drop = rng.random(exact_m.shape) < params.dropout_prob  # (B, R)
-        ranges = np.where(drop, np.inf, exact_m + noise)
-    ranges = np.where(ranges >= params.range_max_m, np.inf, ranges)
-    return np.where(ranges < params.range_min_m, -np.inf, ranges)
+    std, p = params.range_noise_std_m, params.dropout_prob
+    if rng is None:
+        ranges = np.array(exact_m, dtype=float)  # a copy: the limits apply in place
+    elif isinstance(rng, ScenarioNoise):
+        batch, n_beams = exact_m.shape
+        rows = rng.per_scenario(partial(range_perturbation, std_m=std, dropout_prob=p),
+                                exact_m.shape)  # (S, R)
+        ranges = (exact_m.reshape(rng.repeats, -1, n_beams) + rows).reshape(batch, n_beams)
+    else:
+        ranges = exact_m + range_perturbation(rng, exact_m.shape, std, p)  # (B, R); inf: dropout
+    with np.errstate(invalid="ignore"):
+        np.copyto(ranges, np.inf, where=ranges >= params.range_max_m)
+        np.copyto(ranges, -np.inf, where=ranges < params.range_min_m)
+    return ranges

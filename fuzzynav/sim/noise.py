@@ -8,16 +8,59 @@ generator per scenario and lays its draws out over the batch ``B = repeats * S``
 repeat (candidate) index outer, the layout of ``fuzzynav.sim.world.tile_world``.
 
 It offers the two methods the simulator draws with (``standard_normal`` and ``random``), so
-it stands wherever a Generator does.
+it stands wherever a Generator does, and :meth:`ScenarioNoise.per_scenario`, which returns the
+(S, ...) draws untiled so that a consumer can broadcast them over the repeats instead of copying.
+
+:func:`range_perturbation` is the lidar's error model: Gaussian range noise plus independent
+dropouts. Dropouts are drawn as the geometric gaps between successive dropped beams, which is
+exactly a Bernoulli trial per beam at about ``p`` draws per beam instead of one.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
-__all__ = ["ScenarioNoise"]
+__all__ = ["ScenarioNoise", "bernoulli_positions", "range_perturbation"]
+
+
+def bernoulli_positions(rng: np.random.Generator, n: int, p: float) -> np.ndarray:
+    """Sorted indices in [0, n) of the successes of n independent Bernoulli(p) trials.
+
+    The gaps between successive successes (and from -1 to the first) are i.i.d. geometric(p),
+    so the draws are the gaps up to index n, about ``n p`` of them.
+    """
+    if n <= 0 or p <= 0.0:
+        return np.zeros(0, np.int64)
+    if p >= 1.0:
+        return np.arange(n)
+    chunks, last = [], -1
+    while last < n:  # almost always one pass: the expected count plus 4 sigma and a margin
+        left = n - last
+        gaps = rng.geometric(p, int(left * p + 4.0 * math.sqrt(left * p) + 16))
+        pos = last + np.cumsum(gaps)
+        chunks.append(pos)
+        last = int(pos[-1])
+    pos = np.concatenate(chunks) if len(chunks) > 1 else chunks[0]
+    return pos[pos < n]
+
+
+def range_perturbation(rng: np.random.Generator, shape: tuple[int, ...], std_m: float,
+                       dropout_prob: float) -> np.ndarray:
+    """What the lidar adds to the exact ranges: (shape) Gaussian noise of std ``std_m`` [m],
+    and ``+inf`` (no return) at each element independently with probability ``dropout_prob``.
+
+    Draws ``standard_normal(shape)`` (none if ``std_m`` is 0), then the dropout gaps.
+    """
+    if std_m > 0:
+        out = rng.standard_normal(shape)
+        out *= std_m
+    else:
+        out = np.zeros(shape)
+    out.reshape(-1)[bernoulli_positions(rng, out.size, dropout_prob)] = np.inf
+    return out
 
 
 class ScenarioNoise:
@@ -34,11 +77,23 @@ class ScenarioNoise:
     def batch(self) -> int:
         return self.repeats * len(self._rngs)
 
-    def _draw(self, method: str, shape: tuple[int, ...]) -> np.ndarray:
+    @property
+    def n_scenarios(self) -> int:
+        return len(self._rngs)
+
+    def per_scenario(self, draw: Callable[[np.random.Generator, tuple[int, ...]], np.ndarray],
+                     shape: tuple[int, ...]) -> np.ndarray:
+        """(S, ...) rows ``draw(generator_j, shape[1:])`` for a (B, ...) batch ``shape``;
+        episode ``i * S + j`` takes row ``j``, so the rows broadcast over a (repeats, S, ...)
+        view of the batch."""
+        shape = tuple(shape)
         if not shape or shape[0] != self.batch:
             raise ValueError(f"ScenarioNoise draws for a batch of {self.batch}, asked for {shape}")
-        per_scenario = np.stack([getattr(r, method)(shape[1:]) for r in self._rngs])  # (S, ...)
-        return np.tile(per_scenario, (self.repeats,) + (1,) * (len(shape) - 1))
+        return np.stack([draw(r, shape[1:]) for r in self._rngs])
+
+    def _draw(self, method: str, shape: tuple[int, ...]) -> np.ndarray:
+        rows = self.per_scenario(lambda r, s: getattr(r, method)(s), shape)  # (S, ...)
+        return np.tile(rows, (self.repeats,) + (1,) * (len(shape) - 1))
 
     def standard_normal(self, shape: tuple[int, ...]) -> np.ndarray:
         """(B, ...) standard normal draws."""
