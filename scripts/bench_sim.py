@@ -3,7 +3,10 @@ reference, and memory at 4096 episodes, numpy and numba side by side. One core: 
 are pinned to one thread.
 
     python scripts/bench_sim.py [--steps 20] [--beams 400] [--moving 10] [--backends numpy,numba]
-                                [--json out.json]
+                                [--policy stand-in|fuzzy] [--json out.json]
+
+``--policy fuzzy`` drives with the real navigator (TFLC/OAFLC of the paper's baseline
+parameters, one controller shared by the batch); ``stand-in`` is the go-to-target policy.
 """
 
 from __future__ import annotations
@@ -18,6 +21,17 @@ import json  # noqa: E402
 import sys  # noqa: E402
 
 from fuzzynav.sim.bench import bench_closed_loop  # noqa: E402
+from fuzzynav.sim.policies import go_to_target_policy, navigator_policy  # noqa: E402
+
+
+def _policy_factory(name: str):
+    if name == "stand-in":
+        return lambda batch: go_to_target_policy()
+    from fuzzynav.controllers import FuzzyNavigator, paper_baseline
+    from fuzzynav.params import ControllerLimits
+
+    navigator = FuzzyNavigator.from_params(paper_baseline(), ControllerLimits())
+    return lambda batch: navigator_policy(navigator)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -32,18 +46,21 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--backends", default="",
                         help="comma-separated, e.g. numpy,numba (default: numpy, and numba if "
                              "installed)")
+    parser.add_argument("--policy", choices=("stand-in", "fuzzy"), default="stand-in",
+                        help="go-to-target stand-in, or the fuzzy navigator (paper baseline)")
     parser.add_argument("--json", help="also write the results here")
     args = parser.parse_args(argv)
     out = bench_closed_loop(
         batch_sizes=[int(b) for b in args.batches.split(",")], n_steps=args.steps,
-        n_beams=args.beams, n_moving=args.moving, loop_episodes=args.loop_episodes,
+        policy_factory=_policy_factory(args.policy), n_beams=args.beams, n_moving=args.moving,
+        loop_episodes=args.loop_episodes,
         memory_batch=args.memory_batch or None,
         backends=args.backends.split(",") if args.backends else None,
     )
     res = out["backends"]
     names = list(res)
     print(f"{args.beams} beams, {args.moving} moving obstacles, "
-          f"{out['n_wall_segments']} wall segments; go-to-target stand-in policy; one core")
+          f"{out['n_wall_segments']} wall segments; {args.policy} policy; one core")
     print(f"{'batch':>6} " + " ".join(f"{n + ' steps/s':>16}" for n in names))
     for i, row in enumerate(res[names[0]]["rows"]):
         rates = " ".join(f"{res[n]['rows'][i]['robot_steps_per_s']:>16,.0f}" for n in names)
@@ -65,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
         print(line)
     if args.json:
         with open(args.json, "w") as f:
-            json.dump(out, f, indent=2)
+            json.dump({**out, "policy": args.policy}, f, indent=2)
     return 0
 
 
