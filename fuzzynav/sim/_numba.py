@@ -141,11 +141,14 @@ def _detect(ranges, angles, ca, sa, pose, range_min, range_max, max_gap, break_d
                     if j == i:
                         break
                     if ok[j]:
-                        dang = abs((angles[b, i] - angles[b, j] + math.pi) % (2.0 * math.pi)
-                                   - math.pi)
+                        wrapped = angles[b, i] - angles[b, j] + math.pi
+                        if not 0.0 <= wrapped < 2.0 * math.pi:  # else x % 2 pi is x exactly
+                            wrapped = wrapped % (2.0 * math.pi)
+                        dang = abs(wrapped - math.pi)
                         if dang <= (max_gap + 1.5) * step:
                             lim = break_d + break_f * min(ranges[b, i], ranges[b, j]) * dang
-                            linked = math.hypot(px[i] - px[j], py[i] - py[j]) <= lim
+                            ex, ey = px[i] - px[j], py[i] - py[j]
+                            linked = math.sqrt(ex * ex + ey * ey) <= lim
                         break
             start[i] = ok[i] and not linked
             if start[i] and first < 0:
@@ -175,7 +178,8 @@ def _detect(ranges, angles, ca, sa, pose, range_min, range_max, max_gap, break_d
             fx, fy = px[members[0]], py[members[0]]
             reach = 0.0
             for a in range(n_mem):
-                d0[a] = math.hypot(px[members[a]] - fx, py[members[a]] - fy)
+                ex, ey = px[members[a]] - fx, py[members[a]] - fy
+                d0[a] = math.sqrt(ex * ex + ey * ey)
                 reach = max(reach, d0[a])
             struct = reach > extent_m
             reach = 0.0

@@ -201,8 +201,9 @@ def detect(params: PerceptionParams, ranges_m: np.ndarray, angles_rad: np.ndarra
     dang = np.abs((angles - np.take_along_axis(angles, j, axis=1) + math.pi)
                   % (2.0 * math.pi) - math.pi)  # (B, R) [rad]
     limit = params.break_distance_m + params.break_angle_factor * np.minimum(r, rj) * dang
+    gx, gy = px - pj_x, py - pj_y  # (B, R) from the predecessor [m]
     link = has_prev & (dang <= (params.max_gap_beams + 1.5) * step) & (
-        np.hypot(px - pj_x, py - pj_y) <= limit)
+        np.sqrt(gx * gx + gy * gy) <= limit)  # sqrt, not hypot: the compiled kernel's 2 ns
     start = valid & ~link  # (B, R) first return of a cluster
 
     # Rotate each scan to begin at a cluster start so that clusters are contiguous runs.
@@ -230,7 +231,8 @@ def detect(params: PerceptionParams, ranges_m: np.ndarray, angles_rad: np.ndarra
     c_first = np.flatnonzero(fstart)  # (C,)
 
     # Step 3: pieces of at most 2 * max_radius from the cluster's first point (made monotone).
-    d0 = np.hypot(fx - fx[c_first][cluster], fy - fy[c_first][cluster])
+    gx, gy = fx - fx[c_first][cluster], fy - fy[c_first][cluster]
+    d0 = np.sqrt(gx * gx + gy * gy)  # (n,) from the cluster's first point [m]
     big = 4.0 * params.range_max_m + 1.0
     reach = np.maximum.accumulate(d0 + cluster * big) - cluster * big  # (n,)
     c_last = np.append(c_first[1:], n) - 1
