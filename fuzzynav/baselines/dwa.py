@@ -16,8 +16,9 @@ Each control period, for every episode:
 4. the objective (Fox et al., Eq. 13, without the smoothing of each term across the window)
    ``G = heading_weight * heading + clearance_weight * clearance + velocity_weight * velocity
    + progress_weight * progress`` over the admissible candidates, where ``heading`` is
-   1 - |bearing error to the waypoint at the arc's end| / pi, ``clearance`` is the smallest gap
-   along the arc capped at ``clearance_cap_m`` and divided by it, ``velocity`` is v / v_max and
+   1 - |bearing error to the waypoint at the arc's end| / pi, ``clearance`` is Fox et al.'s
+   dist(v, omega), the travel along the arc before the first contact (``clearance_cap_m`` when
+   there is none), capped at ``clearance_cap_m`` and divided by it, ``velocity`` is v / v_max and
    ``progress`` is the distance gained toward the waypoint divided by ``v_max horizon_s``;
 5. the best candidate's wheel speeds are the command; with no admissible candidate the command
    is a stop (the wheel limits then brake as hard as allowed).
@@ -64,12 +65,12 @@ DWA_BOUNDS: dict[str, tuple[float, float]] = {
 class DwaParams:
     """DWA's weights; the defaults are hand-set, the tuner searches :data:`DWA_BOUNDS`."""
 
-    heading_weight: float = 1.0  # alpha, alignment with the waypoint at the arc's end [-]
-    clearance_weight: float = 1.0  # beta, distance to the nearest obstacle on the arc [-]
-    velocity_weight: float = 0.5  # gamma, forward speed [-]
-    progress_weight: float = 1.0  # distance gained toward the waypoint [-]
+    heading_weight: float = 0.3  # alpha, alignment with the waypoint at the arc's end [-]
+    clearance_weight: float = 2.0  # beta, distance to the nearest obstacle on the arc [-]
+    velocity_weight: float = 1.0  # gamma, forward speed [-]
+    progress_weight: float = 0.5  # distance gained toward the waypoint [-]
     horizon_s: float = 2.0  # how far ahead each arc is followed [s]
-    clearance_cap_m: float = 1.0  # gaps beyond this score as this [m]
+    clearance_cap_m: float = 1.5  # free travel along an arc beyond this scores as this [m]
     safety_margin_m: float = 0.05  # added to the robot radius for contact [m]
 
     def __post_init__(self) -> None:
@@ -168,9 +169,10 @@ def dwa_policy(robot: RobotParams, params: DwaParams | None = None,
                                                                   initial=np.inf)  # (B, N, T)
         hit = gap <= 0.0
         first = np.argmax(hit, axis=-1)  # (B, N) index of the first contact point
-        # Free travel: up to the last point before the first contact [m].
-        d_hit = np.where(hit.any(axis=-1), np.abs(v) * (t_before[first] - reaction_s), np.inf)
-        admissible = np.abs(v) <= np.sqrt(2.0 * amax * np.maximum(d_hit, 0.0))  # Eq. (12)
+        # dist(v, omega): travel along the arc up to the last point before contact [m].
+        free = np.where(hit.any(axis=-1), np.abs(v) * t_before[first], np.inf)  # (B, N)
+        brake = np.maximum(free - np.abs(v) * reaction_s, 0.0)  # [m]
+        admissible = np.abs(v) <= np.sqrt(2.0 * amax * brake)  # Fox et al., Eq. (12)
 
         target = obs.target_xy[:, None, :]  # (B, 1, 2)
         end = arc[:, :, -1]  # (B, N, 3)
@@ -178,7 +180,7 @@ def dwa_policy(robot: RobotParams, params: DwaParams | None = None,
         bearing = np.arctan2(to_target[..., 1], to_target[..., 0]) - end[..., 2]
         bearing = (bearing + np.pi) % (2.0 * np.pi) - np.pi  # (B, N) [rad]
         heading = 1.0 - np.abs(bearing) / np.pi
-        clearance = np.clip(gap.min(axis=-1), 0.0, p.clearance_cap_m) / p.clearance_cap_m
+        clearance = np.minimum(free, p.clearance_cap_m) / p.clearance_cap_m
         velocity = v / vmax
         d_now = np.hypot(*(obs.target_xy - obs.est_pose[:, :2]).T)[:, None]  # (B, 1) [m]
         progress = (d_now - np.hypot(to_target[..., 0], to_target[..., 1])) / (vmax * p.horizon_s)
