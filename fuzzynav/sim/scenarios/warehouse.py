@@ -4,8 +4,10 @@ Layout (x along the racks): a cross aisle of ``cross_aisle_width_m`` at each end
 aisles of ``aisle_width_m`` between ``n_aisles + 1`` racks, and a side aisle of the same width
 beyond the outer racks. The robot starts at the left end of one aisle, drives it to the right
 cross aisle, follows the cross aisle to another aisle and ends inside it. People walk back and
-forth along an aisle or a cross aisle, forklifts along a cross aisle, pallets appear (static)
-at random times in the robot's two aisles, off their centre lines so the aisle stays passable.
+forth along an aisle or a cross aisle, anywhere across it; forklifts drive back and forth along a
+cross aisle keeping to one side of it (``forklift_wall_gap_m`` from the wall), as vehicles do, so
+the rest of the aisle is left to pass in; they do not give way. Pallets appear (static) at random
+times in the robot's two aisles, off their centre lines so the aisle stays passable.
 """
 
 from __future__ import annotations
@@ -37,6 +39,8 @@ class WarehouseParams:
     n_forklifts: int = 1  # forklifts driving along a cross aisle
     forklift_radius_m: float = 0.6  # [m]
     forklift_speed_mps: float = 0.3  # [m/s]
+    forklift_wall_gap_m: float = 0.15  # forklifts keep to one side of their cross aisle, this
+    # far from its wall, leaving the rest of the aisle to pass in [m]
     n_pallets: int = 2  # static pallets appearing in the robot's aisles
     pallet_radius_m: float = 0.4  # [m]
     pallet_appear_max_s: float = 30.0  # pallets appear uniformly in [0, this] [s]
@@ -54,6 +58,9 @@ class WarehouseParams:
             raise ValueError("scenarios.warehouse.cross_aisle_width_m must be >= 2")
         if self.rack_length_m < 6.0:
             raise ValueError("scenarios.warehouse.rack_length_m must be >= 6")
+        if self.forklift_radius_m + self.forklift_wall_gap_m > self.cross_aisle_width_m / 2:
+            raise ValueError("scenarios.warehouse.forklift_wall_gap_m puts the forklift's lane "
+                             "past the middle of the cross aisle")
         if 2 * self.forklift_radius_m + 2 * self.robot_radius_m + 0.2 > self.cross_aisle_width_m:
             raise ValueError("scenarios.warehouse.forklift_radius_m leaves no room to pass the "
                              "forklift in the cross aisle")
@@ -123,8 +130,11 @@ def _one(p: WarehouseParams, rng: np.random.Generator) -> World:
         lines = aisle_lines + [((x + rng.uniform(-0.25, 0.25) * c, y0), (x, y1))
                                for (x, y0), (_, y1) in cross_lines]
         add_walker(p.person_radius_m, speed, lines)
+    lane = c / 2 - p.forklift_radius_m - p.forklift_wall_gap_m  # lane offset from the centre
     for _ in range(int(p.n_forklifts)):
-        add_walker(p.forklift_radius_m, p.forklift_speed_mps, cross_lines)
+        side = rng.choice([-1.0, 1.0])
+        lanes = [((x + side * lane, y0), (x + side * lane, y1)) for (x, y0), (_, y1) in cross_lines]
+        add_walker(p.forklift_radius_m, p.forklift_speed_mps, lanes)
     for _ in range(int(p.n_pallets)):
         for _ in range(100):
             y = aisle_y[[i, j][rng.integers(2)]] + rng.choice([-1, 1]) * 0.25 * a
