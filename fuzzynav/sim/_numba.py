@@ -14,7 +14,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["associate", "cast_rays", "detect"]
+__all__ = ["associate", "cast_rays", "clearance", "detect", "obstacle_state"]
 
 _INSIDE_MARGIN = 1e-9  # as fuzzynav.sim.lidar._INSIDE_MARGIN
 
@@ -360,4 +360,97 @@ def associate(params, state, det, t):
                c(det.valid, np.bool_), float(params.gate_m), float(params.accel_noise_mps2) ** 2,
                float(params.centre_noise_std_m) ** 2, float(params.initial_speed_std_mps) ** 2,
                float(params.max_speed_mps), *out)
+    return out
+
+
+@numba.njit(cache=True)
+def _obstacles(t_s, start_xy, velocity_xy, kind, t_appear, patrol_xy, n_patrol, speed, valid,
+               kind_cv, kind_patrol, out_c, out_v, out_active):
+    batch, k = valid.shape
+    n_pts = patrol_xy.shape[2]
+    length = np.empty(n_pts)
+    end = np.empty(n_pts)
+    for b in range(batch):
+        for o in range(k):
+            elapsed = max(t_s - t_appear[b, o], 0.0)
+            out_active[b, o] = valid[b, o] and t_s >= t_appear[b, o]
+            moving = kind[b, o] == kind_cv
+            cx = start_xy[b, o, 0] + (velocity_xy[b, o, 0] * elapsed if moving else 0.0)
+            cy = start_xy[b, o, 1] + (velocity_xy[b, o, 1] * elapsed if moving else 0.0)
+            vx = velocity_xy[b, o, 0] if moving else 0.0
+            vy = velocity_xy[b, o, 1] if moving else 0.0
+            if kind[b, o] == kind_patrol:  # along the closed polyline, by arc length
+                n = max(n_patrol[b, o], 1)
+                total = 0.0
+                for p in range(n_pts):
+                    q = (p + 1) % n
+                    ex = patrol_xy[b, o, q, 0] - patrol_xy[b, o, p, 0]
+                    ey = patrol_xy[b, o, q, 1] - patrol_xy[b, o, p, 1]
+                    length[p] = math.hypot(ex, ey) if p < n else 0.0
+                    total += length[p]
+                    end[p] = total
+                s = (speed[b, o] * elapsed) % total if total > 0 else 0.0
+                j = 0
+                for p in range(n_pts):
+                    if end[p] <= s:
+                        j += 1
+                j = min(j, n - 1)
+                q = (j + 1) % n
+                dx = patrol_xy[b, o, q, 0] - patrol_xy[b, o, j, 0]
+                dy = patrol_xy[b, o, q, 1] - patrol_xy[b, o, j, 1]
+                seg = length[j]
+                safe = seg if seg > 0 else 1.0
+                frac = (s - (end[j] - seg)) / safe if seg > 0 else 0.0
+                cx = patrol_xy[b, o, j, 0] + dx * frac
+                cy = patrol_xy[b, o, j, 1] + dy * frac
+                walk = speed[b, o] if seg > 0 else 0.0
+                vx = dx / safe * walk
+                vy = dy / safe * walk
+            out_c[b, o, 0] = cx
+            out_c[b, o, 1] = cy
+            out_v[b, o, 0] = vx if elapsed > 0 else 0.0
+            out_v[b, o, 1] = vy if elapsed > 0 else 0.0
+
+
+def obstacle_state(obstacles, t_s, kind_cv, kind_patrol):
+    """``fuzzynav.sim.obstacles.obstacle_state`` compiled: (centre, velocity, active)."""
+    batch, k = obstacles.valid.shape
+    out = np.empty((batch, k, 2)), np.empty((batch, k, 2)), np.empty((batch, k), np.bool_)
+    f64, c = np.float64, np.ascontiguousarray
+    _obstacles(float(t_s), c(obstacles.start_xy, f64), c(obstacles.velocity_xy, f64),
+               c(obstacles.kind, np.int64), c(obstacles.t_appear_s, f64),
+               c(obstacles.patrol_xy, f64), c(obstacles.n_patrol, np.int64),
+               c(obstacles.speed_mps, f64), c(obstacles.valid, np.bool_), int(kind_cv),
+               int(kind_patrol), *out)
+    return out
+
+
+@numba.njit(cache=True)
+def _clearance(walls, wall_valid, centre_xy, radius_m, active, xy, robot_radius_m, out):
+    for b in range(xy.shape[0]):
+        x, y = xy[b, 0], xy[b, 1]
+        gap_w = np.inf
+        for s in range(walls.shape[1]):
+            ax, ay = walls[b, s, 0, 0], walls[b, s, 0, 1]
+            ex, ey = walls[b, s, 1, 0] - ax, walls[b, s, 1, 1] - ay
+            rx, ry = x - ax, y - ay
+            ee = ex * ex + ey * ey
+            u = min(max((rx * ex + ry * ey) / (ee if ee > 0 else 1.0), 0.0), 1.0)
+            g = math.hypot(rx - u * ex, ry - u * ey)
+            if wall_valid[b, s] and g < gap_w:
+                gap_w = g
+        gap_o = np.inf
+        for o in range(centre_xy.shape[1]):
+            g = math.hypot(x - centre_xy[b, o, 0], y - centre_xy[b, o, 1]) - radius_m[b, o]
+            if active[b, o] and g < gap_o:
+                gap_o = g
+        out[b] = min(gap_w, gap_o) - robot_radius_m
+
+
+def clearance(walls, wall_valid, centre_xy, radius_m, active, xy, robot_radius_m):
+    """``fuzzynav.sim.metrics.clearance`` compiled: (B,) gap [m]."""
+    out = np.empty(xy.shape[0])
+    f64, c = np.float64, np.ascontiguousarray
+    _clearance(c(walls, f64), c(wall_valid, np.bool_), c(centre_xy, f64), c(radius_m, f64),
+               c(active, np.bool_), c(xy, f64), float(robot_radius_m), out)
     return out

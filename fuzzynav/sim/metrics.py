@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fuzzynav.sim.backend import resolve_backend
 from fuzzynav.sim.obstacles import ObstacleState
 from fuzzynav.sim.world import World
 
@@ -32,9 +33,17 @@ END_RUNNING, END_ARRIVED, END_COLLISION, END_TIMEOUT = 0, 1, 2, 3
 
 
 def clearance(world: World, obstacles: ObstacleState, xy: np.ndarray,
-              robot_radius_m: float) -> np.ndarray:
+              robot_radius_m: float, backend: str | None = None) -> np.ndarray:
     """(B,) gap between the robot disc at ``xy`` (B, 2) and the nearest wall or active obstacle
-    disc [m]; zero or negative is a collision, +inf when there is nothing at all."""
+    disc [m]; zero or negative is a collision, +inf when there is nothing at all.
+
+    ``backend`` as for ``fuzzynav.sim.obstacles.obstacle_state``.
+    """
+    if resolve_backend(backend) == "numba":
+        from fuzzynav.sim import _numba
+
+        return _numba.clearance(world.walls, world.wall_valid, obstacles.centre_xy,
+                                obstacles.radius_m, obstacles.active, xy, robot_radius_m)
     a = world.walls[:, :, 0]  # (B, S, 2)
     e = world.walls[:, :, 1] - a
     rel = xy[:, None, :] - a

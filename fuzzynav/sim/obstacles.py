@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fuzzynav.sim.backend import resolve_backend
 from fuzzynav.sim.world import KIND_CONSTANT_VELOCITY, KIND_PATROL, Obstacles
 
 __all__ = ["ObstacleState", "obstacle_state"]
@@ -26,8 +27,19 @@ class ObstacleState:
     active: np.ndarray  # (B, K) bool: valid and already appeared
 
 
-def obstacle_state(obstacles: Obstacles, t_s: float) -> ObstacleState:
-    """Positions, velocities and visibility of every obstacle at time ``t_s``."""
+def obstacle_state(obstacles: Obstacles, t_s: float, backend: str | None = None) -> ObstacleState:
+    """Positions, velocities and visibility of every obstacle at time ``t_s``.
+
+    ``backend``: ``"numpy"`` (the reference), ``"numba"`` (the same formulas compiled) or None
+    for automatic (``fuzzynav.sim.backend``).
+    """
+    if resolve_backend(backend) == "numba":
+        from fuzzynav.sim import _numba
+
+        centre, velocity, active = _numba.obstacle_state(obstacles, t_s, KIND_CONSTANT_VELOCITY,
+                                                         KIND_PATROL)
+        return ObstacleState(t_s=float(t_s), centre_xy=centre, velocity_xy=velocity,
+                             radius_m=obstacles.radius_m, active=active)
     elapsed = np.maximum(t_s - obstacles.t_appear_s, 0.0)  # (B, K) [s]
     active = obstacles.valid & (t_s >= obstacles.t_appear_s)
     moving = obstacles.kind == KIND_CONSTANT_VELOCITY  # (B, K)

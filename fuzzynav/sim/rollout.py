@@ -191,8 +191,9 @@ class RolloutResult:
 def init_state(config: RolloutConfig, world: World) -> SimState:
     """The state at t = 0: at rest at the start pose, the estimate exact, no tracks."""
     b = world.batch
-    obstacles = obstacle_state(world.obstacles, 0.0)
-    gap = clearance(world, obstacles, world.start_pose[:, :2], config.robot.radius_m)
+    obstacles = obstacle_state(world.obstacles, 0.0, config.backend)
+    gap = clearance(world, obstacles, world.start_pose[:, :2], config.robot.radius_m,
+                    config.backend)
     metrics = MetricsState.start(gap)
     end = np.where(config.end_on_collision & (gap <= 0), END_COLLISION, END_RUNNING)
     return SimState(
@@ -256,8 +257,8 @@ def step(config: RolloutConfig, world: World, state: SimState, policy: Policy,
     est_wheels = dticks * robot.metres_per_tick / dt
 
     t_next = (state.k + 1) * dt
-    obs_next = obstacle_state(world.obstacles, t_next)  # 7.
-    gap = clearance(world, obs_next, pose[:, :2], robot.radius_m)
+    obs_next = obstacle_state(world.obstacles, t_next, config.backend)  # 7.
+    gap = clearance(world, obs_next, pose[:, :2], robot.radius_m, config.backend)
     moved = np.hypot(pose[:, 0] - state.pose[:, 0], pose[:, 1] - state.pose[:, 1])
     v = 0.5 * (ground[:, 0] + ground[:, 1]) / dt  # true forward speed [m/s]
     omega = (ground[:, 1] - ground[:, 0]) / (robot.track_width_m * dt)  # [rad/s]
