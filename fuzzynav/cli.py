@@ -26,6 +26,9 @@ _SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "plot-log": ("fuzzynav.plots.drive_log", "Draw a drive log as a PNG."),
     "export": ("fuzzynav.export_cli", "Write a controller's fuzzy systems as FLL or .fis files."),
     "simulate": ("fuzzynav.simulate_cli", "Drive a controller through a scenario and draw it."),
+    "evaluate": ("fuzzynav.evaluation.cli", "Compare controllers and baselines, paired seeds."),
+    "tune-baseline": ("tuning.baseline_tuning", "Tune a baseline's weights like a controller."),
+    "bench": ("fuzzynav.bench", "Time the engine, simulator, a generation and the runtime."),
 }
 
 

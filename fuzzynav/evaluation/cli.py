@@ -1,0 +1,104 @@
+"""``fuzzynav evaluate CONTROLLER.json ... [--baseline NAME ...] --config CONFIG``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+HELP = "Compare controllers and baselines, paired seeds."
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("controllers", nargs="*", metavar="CONTROLLER.json",
+                        help="controller files to evaluate")
+    parser.add_argument("--baseline", action="append", default=[], metavar="NAME",
+                        help="a registered baseline (paper, straight, dwa); repeat for several")
+    parser.add_argument("--dwa-weights", metavar="PATH",
+                        help="tuned DWA weights (default: <run dir>/dwa.json if it exists, "
+                             "else DWA's hand-set defaults)")
+    parser.add_argument("--config", required=True, help="YAML config: scenarios, robot, lidar")
+    parser.add_argument("--split", choices=("train", "validation", "test"), default="test")
+    parser.add_argument("--episodes", type=int, metavar="N",
+                        help="the first N scenarios of the split (default: all of it)")
+    parser.add_argument("--max-time", type=float, metavar="S",
+                        help="episode time limit [s] (default: the config's simulation)")
+    parser.add_argument("--show", type=int, default=3, metavar="N",
+                        help="scenarios drawn in the trajectory grid (0: none)")
+    parser.add_argument("--json", action="store_true", help="print one JSON list")
+    parser.add_argument("--out", metavar="DIR",
+                        help="write evaluation.json and evaluation.png here "
+                             "(default: <run dir>/evaluation)")
+    parser.add_argument("--no-report", action="store_true", help="write no files")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from fuzzynav.baselines import BASELINES, load_dwa_weights
+    from fuzzynav.controller_file import ControllerFileError
+    from fuzzynav.evaluation import (
+        baseline_contender,
+        controller_contender,
+        evaluate_contenders,
+        format_table,
+        rows,
+        split_scenarios,
+    )
+    from tuning.config import ConfigError, load_config
+    from tuning.objective import rollout_config
+
+    def fail(message: str) -> int:
+        print(f"fuzzynav evaluate: {message}", file=sys.stderr)
+        return 2
+
+    if not args.controllers and not args.baseline:
+        return fail("give at least one controller file or --baseline")
+    try:
+        config = load_config(args.config)
+    except (ConfigError, OSError) as err:
+        return fail(str(err))
+    settings = rollout_config(config)
+    if args.max_time is not None:
+        settings = dataclasses.replace(settings, max_time_s=args.max_time)
+    contenders = []
+    try:
+        for path in args.controllers:
+            stem = Path(path).stem
+            name = stem if stem not in [c.name for c in contenders] else str(path)
+            contenders.append(controller_contender(path, name))
+        for name in dict.fromkeys(args.baseline):
+            if name not in BASELINES:
+                return fail(f"unknown baseline {name!r}; known: {sorted(BASELINES)}")
+            weights, note = None, "defaults"
+            if BASELINES[name].tunable and name == "dwa":
+                path = Path(args.dwa_weights) if args.dwa_weights else config.run_dir / "dwa.json"
+                if args.dwa_weights or path.is_file():
+                    weights, note = dataclasses.asdict(load_dwa_weights(path)), str(path)
+            contenders.append(baseline_contender(name, config.robot, weights, note))
+        seeds, kinds = split_scenarios(config, args.split, args.episodes)
+    except (ControllerFileError, ValueError, OSError) as err:
+        return fail(str(err))
+    generators = tuple((g.type, g.params) for g in config.scenarios.generators)
+    result = evaluate_contenders(contenders, generators, settings, seeds, kinds,
+                                 show=0 if args.no_report else args.show,
+                                 progress=False if args.no_progress else None)
+    table = rows(result, contenders, args.split)
+    if args.json:
+        print(json.dumps(table, indent=2))
+    else:
+        print(f"{config.name}, {args.split} split: {len(seeds)} scenarios, the same for every "
+              "controller")
+        print(format_table(table))
+    if not args.no_report:
+        from fuzzynav.plots.evaluation import plot_evaluation
+
+        out = Path(args.out) if args.out else config.run_dir / "evaluation"
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "evaluation.json").write_text(json.dumps(table, indent=2) + "\n",
+                                             encoding="utf-8")
+        plot_evaluation(table, result.shown, result.metrics, out / "evaluation.png")
+        print(f"report: {out / 'evaluation.png'}, {out / 'evaluation.json'}", file=sys.stderr)
+    return 0

@@ -1,0 +1,159 @@
+"""Run several controllers on the same scenarios (paired) and keep their per-episode metrics.
+
+Scenario ``j`` of a split is what the tuner draws for it: generator ``j mod len(generators)``
+seeded with the split's ``j``-th scenario seed, sensor noise from the same seed
+(``fuzzynav.sim.noise.ScenarioNoise``). An episode depends on its seed alone, so running the
+split in chunks (for the progress bar) changes nothing and every controller meets exactly the
+same scenarios with exactly the same noise.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from fuzzynav.evaluation.stats import difficulty
+from fuzzynav.sim.noise import ScenarioNoise
+from fuzzynav.sim.rollout import Action, Observation, Policy, RolloutConfig, Trajectory, rollout
+from fuzzynav.sim.world import World, take_episodes
+
+__all__ = ["Contender", "EvaluationRun", "baseline_contender", "controller_contender",
+           "evaluate_contenders", "split_scenarios"]
+
+_METRICS = ("arrived", "collided", "timeout", "path_ratio", "time_to_goal_s", "min_clearance_m",
+            "mean_abs_jerk_mps3", "path_length_m", "goal_error_m")
+
+
+@dataclass(frozen=True)
+class Contender:
+    """A named controller: ``make()`` returns its policy (called once per chunk)."""
+
+    name: str
+    make: Callable[[], Policy]
+    kind: str = "controller"  # "controller" (a controller file) or "baseline"
+    note: str = ""  # where its parameters came from
+
+
+def controller_contender(path: str | Path, name: str | None = None) -> Contender:
+    """A controller file, driven by its own fuzzy systems and zone parameters."""
+    from fuzzynav.controller_file import load_controller
+    from fuzzynav.sim.policies import navigator_policy
+
+    navigator = load_controller(path).navigator()
+    return Contender(name or Path(path).stem, lambda: navigator_policy(navigator),
+                     "controller", str(path))
+
+
+def baseline_contender(name: str, robot, weights=None, note: str = "") -> Contender:
+    """A registered baseline (``fuzzynav.baselines``) for ``robot``'s limits."""
+    from fuzzynav.baselines import get_baseline
+
+    baseline = get_baseline(name)
+    return Contender(name, lambda: baseline.policy(robot, weights), "baseline", note)
+
+
+@dataclass(frozen=True)
+class EvaluationRun:
+    """Per-episode results of every contender on the same E scenarios."""
+
+    names: tuple[str, ...]
+    seeds: np.ndarray  # (E,) uint64 scenario seeds, shared by every contender
+    kinds: np.ndarray  # (E,) generator index of each scenario
+    difficulty: dict[str, np.ndarray]  # each (E,), from the worlds' obstacles
+    metrics: dict[str, dict[str, np.ndarray]]  # contender -> metric -> (E,)
+    compute_s: dict[str, float]  # contender -> wall time inside its policy [s]
+    robot_steps: dict[str, int]  # contender -> control periods driven, all episodes
+    shown: dict[str, tuple[World, Trajectory]]  # contender -> recorded first episodes
+
+
+def split_scenarios(config, split: str, episodes: int | None = None) -> tuple[np.ndarray,
+                                                                             np.ndarray]:
+    """(seeds, kinds) of a config's split, the first ``episodes`` of it (the split's count by
+    default; more than the count extends the same seed sequence)."""
+    from tuning.parallel import scenario_seeds
+
+    section = getattr(config.scenarios, split)
+    count = section.count if episodes is None else int(episodes)
+    if count < 1:
+        raise ValueError("episodes must be >= 1")
+    seeds = scenario_seeds(section.seed, count)
+    return seeds, np.arange(count) % len(config.scenarios.generators)
+
+
+def _timed(policy: Policy, clock: list[float]) -> Policy:
+    def timed(obs: Observation) -> Action:
+        t0 = time.perf_counter()
+        action = policy(obs)
+        clock[0] += time.perf_counter() - t0
+        return action
+
+    return timed
+
+
+def evaluate_contenders(
+    contenders: Sequence[Contender],
+    generators: Sequence[tuple[str, object]],
+    rollout_config: RolloutConfig,
+    seeds: np.ndarray,
+    kinds: np.ndarray,
+    chunk: int = 50,
+    show: int = 3,
+    progress: bool | None = None,
+) -> EvaluationRun:
+    """Every contender on every scenario ``(seeds, kinds)``; the first ``show`` episodes are run
+    again with recording on, for pictures. ``progress``: a tqdm bar (None: on a terminal)."""
+    from tqdm import tqdm
+
+    from tuning.simulation import scenario_batch
+
+    names = tuple(c.name for c in contenders)
+    if len(set(names)) != len(names):
+        raise ValueError(f"contender names must be unique, got {list(names)}")
+    seeds = np.asarray(seeds, dtype=np.uint64)
+    kinds = np.asarray(kinds, dtype=int)
+    starts = range(0, len(seeds), chunk)
+    worlds = [scenario_batch(generators, seeds[s:s + chunk], kinds[s:s + chunk]) for s in starts]
+    diff: dict[str, list[np.ndarray]] = {}
+    for w in worlds:
+        for key, value in difficulty(w).items():
+            diff.setdefault(key, []).append(value)
+    metrics: dict[str, dict[str, np.ndarray]] = {}
+    compute_s: dict[str, float] = {}
+    robot_steps: dict[str, int] = {}
+    shown: dict[str, tuple[World, Trajectory]] = {}
+    bar = tqdm(total=len(seeds) * len(contenders), unit="episode", dynamic_ncols=True,
+               disable=None if progress is None else not progress)
+    try:
+        for c in contenders:
+            bar.set_description(c.name)
+            clock = [0.0]
+            parts: dict[str, list[np.ndarray]] = {k: [] for k in _METRICS}
+            steps = 0
+            for s, world in zip(starts, worlds, strict=True):
+                noise = ScenarioNoise(seeds[s:s + chunk], 1)
+                result = rollout(world, _timed(c.make(), clock), rollout_config, noise)
+                for key in _METRICS:
+                    parts[key].append(np.asarray(getattr(result.metrics, key)))
+                steps += int(result.final.metrics.n_steps.sum())
+                bar.update(world.batch)
+            metrics[c.name] = {k: np.concatenate(v) for k, v in parts.items()}
+            compute_s[c.name] = clock[0]
+            robot_steps[c.name] = steps
+            if show > 0:
+                n = min(show, len(seeds))
+                few = take_episodes(worlds[0], slice(0, n)) if n <= worlds[0].batch else \
+                    scenario_batch(generators, seeds[:n], kinds[:n])
+                rec = rollout(few, c.make(), dataclasses.replace(rollout_config, record=True),
+                              ScenarioNoise(seeds[:n], 1))
+                shown[c.name] = (few, rec.trajectory)
+    finally:
+        bar.close()
+    return EvaluationRun(names=names, seeds=seeds, kinds=kinds,
+                         difficulty={k: np.concatenate(v) for k, v in diff.items()},
+                         metrics=metrics, compute_s=compute_s, robot_steps=robot_steps,
+                         shown=shown)

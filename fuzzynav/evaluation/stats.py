@@ -1,0 +1,114 @@
+"""Summaries of paired episodes: rates with Wilson intervals, means, and difficulty groups.
+
+Every function takes per-episode arrays (E,) of one controller; E episodes, the same scenarios
+for every controller. Nothing here runs the simulator.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from fuzzynav.sim.world import KIND_CONSTANT_VELOCITY, KIND_PATROL, World
+
+__all__ = ["Z_95", "difficulty", "difficulty_groups", "group_labels", "summarise_episodes",
+           "wilson_interval"]
+
+Z_95 = 1.959963984540054  # two-sided 95 % quantile of the standard normal [-]
+
+
+def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, float]:
+    """The Wilson score interval of a binomial proportion (Wilson 1927); (nan, nan) for n = 0.
+
+    ``(p + z^2/2n +- z sqrt(p (1 - p)/n + z^2/4n^2)) / (1 + z^2/n)`` with ``p = successes/n``.
+    """
+    if n <= 0:
+        return (math.nan, math.nan)
+    p = successes / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def difficulty(world: World) -> dict[str, np.ndarray]:
+    """(B,) per episode: obstacle count, moving-obstacle count, and the mean and top speed of
+    its moving obstacles [m/s] (0 when every obstacle is static), from the world's obstacles."""
+    o = world.obstacles
+    speed = np.where(o.kind == KIND_CONSTANT_VELOCITY,
+                     np.hypot(o.velocity_xy[..., 0], o.velocity_xy[..., 1]),
+                     np.where(o.kind == KIND_PATROL, o.speed_mps, 0.0))  # (B, K) [m/s]
+    speed = np.where(o.valid, speed, 0.0)
+    moving = o.valid & (speed > 0)
+    n_moving = moving.sum(axis=1)
+    mean = np.where(n_moving > 0, speed.sum(axis=1) / np.maximum(n_moving, 1), 0.0)
+    return {"n_obstacles": o.valid.sum(axis=1), "n_moving": n_moving,
+            "mean_speed_mps": mean, "max_speed_mps": speed.max(axis=1, initial=0.0)}
+
+
+def group_labels(values: np.ndarray, unit: str = "", max_groups: int = 3) -> np.ndarray:
+    """(E,) str: each distinct value its own group when there are at most ``max_groups``,
+    else ``max_groups`` quantile bins labelled by their range."""
+    values = np.asarray(values, dtype=float)
+    distinct = np.unique(values)
+    if distinct.size <= max_groups:
+        return np.array([f"{v:g}{unit}" for v in values])
+    edges = np.unique(np.quantile(values, np.linspace(0, 1, max_groups + 1)))
+    index = np.clip(np.searchsorted(edges, values, side="right") - 1, 0, len(edges) - 2)
+    names = [f"{edges[i]:.2f}-{edges[i + 1]:.2f}{unit}" for i in range(len(edges) - 1)]
+    return np.array([names[i] for i in index])
+
+
+def _rate(flags: np.ndarray) -> tuple[float, list[float]]:
+    n = int(flags.size)
+    k = int(np.count_nonzero(flags))
+    lo, hi = wilson_interval(k, n)
+    return (k / n if n else math.nan), [lo, hi]
+
+
+def _mean(values: np.ndarray) -> float | None:
+    values = np.asarray(values, dtype=float)
+    values = values[np.isfinite(values)]
+    return float(values.mean()) if values.size else None
+
+
+def summarise_episodes(m: Mapping[str, np.ndarray]) -> dict[str, Any]:
+    """The table row of one controller from its per-episode metrics.
+
+    ``m`` holds (E,) ``arrived``, ``collided``, ``timeout``, ``path_ratio`` (raw, driven over
+    route), ``time_to_goal_s``, ``min_clearance_m`` and ``mean_abs_jerk_mps3``. Path ratio and
+    time to goal are means over the episodes that arrived; clearance and jerk over all.
+    """
+    arrived = np.asarray(m["arrived"], bool)
+    out: dict[str, Any] = {"episodes": int(arrived.size)}
+    for key, flags in (("success", arrived), ("collision", m["collided"]),
+                       ("timeout", m["timeout"])):
+        rate, ci = _rate(np.asarray(flags, bool))
+        out[f"{key}_rate"], out[f"{key}_ci95"] = rate, ci
+    out["path_ratio"] = _mean(np.where(arrived, m["path_ratio"], np.nan))
+    out["time_to_goal_s"] = _mean(np.where(arrived, m["time_to_goal_s"], np.nan))
+    out["min_clearance_m"] = _mean(m["min_clearance_m"])
+    out["mean_abs_jerk_mps3"] = _mean(m["mean_abs_jerk_mps3"])
+    return out
+
+
+def difficulty_groups(arrived: np.ndarray, labels: np.ndarray) -> list[dict[str, Any]]:
+    """Success rate with its Wilson interval in each group of ``labels`` (E,)."""
+    rows = []
+    for label in sorted(set(labels.tolist()), key=_sort_key):
+        sel = labels == label
+        rate, ci = _rate(np.asarray(arrived, bool)[sel])
+        rows.append({"group": label, "episodes": int(sel.sum()), "success_rate": rate,
+                     "success_ci95": ci})
+    return rows
+
+
+def _sort_key(label: str) -> tuple[float, str]:
+    head = label.split("-")[0].rstrip("m/s ")
+    try:
+        return (float(head), label)
+    except ValueError:
+        return (math.inf, label)
