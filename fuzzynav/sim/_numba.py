@@ -264,7 +264,8 @@ def _associate(t, c_old, v_old, p_old, t_old, n_old, valid_old, det_c, det_r, de
             pred_x = c_old[b, ti, 0] + v_old[b, ti, 0] * dtt
             pred_y = c_old[b, ti, 1] + v_old[b, ti, 1] * dtt
             for di in range(k):
-                d = math.hypot(pred_x - det_c[b, di, 0], pred_y - det_c[b, di, 1])
+                ex, ey = pred_x - det_c[b, di, 0], pred_y - det_c[b, di, 1]
+                d = math.sqrt(ex * ex + ey * ey)
                 ok = valid_old[b, ti] and det_v[b, di] and d <= gate_m
                 cost[ti, di] = d if ok else np.inf
         for di in range(k):

@@ -304,7 +304,7 @@ def _associate_numpy(params: PerceptionParams, state: TrackState, det: Detection
     dt_track = t[:, None] - state.t_last_s  # (B, K) [s]
     predicted = state.centre_xy + state.velocity_xy * np.maximum(dt_track, 0.0)[..., None]
     diff = predicted[:, :, None, :] - det.centre_xy[:, None, :, :]  # (B, K tracks, K dets, 2)
-    cost = np.hypot(diff[..., 0], diff[..., 1])
+    cost = np.sqrt(diff[..., 0] ** 2 + diff[..., 1] ** 2)  # (B, K, K) [m]
     allowed = state.valid[:, :, None] & det.valid[:, None, :] & (cost <= params.gate_m)
     cost = np.where(allowed, cost, np.inf)
     track_of_det = np.full((batch, k), -1)  # (B, K dets)
