@@ -1,0 +1,110 @@
+"""``fuzzynav evaluate``: keys, Wilson intervals, pairing, and the report, at tiny sizes."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from fuzzynav.cli import main
+from fuzzynav.controller_file import ControllerFile, save_controller
+from fuzzynav.controllers import paper_baseline
+from fuzzynav.evaluation import (
+    baseline_contender,
+    evaluate_contenders,
+    group_labels,
+    split_scenarios,
+    wilson_interval,
+)
+from fuzzynav.params import ControllerLimits
+from tuning.config import load_config
+from tuning.objective import rollout_config
+from tuning.parallel import scenario_seeds
+
+KEYS = ("name", "episodes", "success_rate", "collision_rate", "timeout_rate", "path_ratio",
+        "time_to_goal_s", "min_clearance_m")
+
+
+@pytest.fixture
+def setup(tmp_path: Path) -> tuple[Path, Path]:
+    config = {
+        "name": "tiny",
+        "results_dir": str(tmp_path / "results"),
+        "scenarios": {"generators": [{"type": "paper_a"}, {"type": "warehouse"}],
+                      "train": {"count": 2, "seed": 1}, "validation": {"count": 2, "seed": 2},
+                      "test": {"count": 5, "seed": 3}},
+        "lidar": {"n_beams": 16},
+        "simulation": {"max_time_s": 4.0, "perception": {"n_slots": 3}},
+    }
+    path = tmp_path / "tiny.yaml"
+    path.write_text(yaml.safe_dump(config))
+    controller = tmp_path / "paper_file.json"
+    save_controller(controller, ControllerFile.from_params(paper_baseline(), ControllerLimits()))
+    return path, controller
+
+
+def test_wilson_interval_matches_a_hand_computation() -> None:
+    # 3 of 10, z = 1.96: centre (0.3 + 0.19207) / 1.38415, half 1.96 sqrt(0.0306037) / 1.38415
+    lo, hi = wilson_interval(3, 10)
+    assert lo == pytest.approx(0.10779, abs=1e-4)
+    assert hi == pytest.approx(0.60322, abs=1e-4)
+    assert wilson_interval(0, 4)[0] == pytest.approx(0.0, abs=1e-12)
+    assert wilson_interval(4, 4)[1] == pytest.approx(1.0, abs=1e-12)
+    assert all(math.isnan(v) for v in wilson_interval(0, 0))
+
+
+def test_group_labels_keep_few_values_and_bin_many() -> None:
+    assert list(group_labels(np.array([5, 5, 3]))) == ["5", "5", "3"]
+    labels = group_labels(np.linspace(0.0, 0.3, 9), " m/s")
+    assert len(set(labels)) == 3
+
+
+def test_evaluate_json_is_paired_and_its_intervals_are_wilson(setup, capsys) -> None:
+    config, controller = setup
+    code = main(["evaluate", str(controller), "--baseline", "dwa", "--baseline", "paper",
+                 "--baseline", "straight", "--config", str(config), "--episodes", "4", "--json",
+                 "--no-report", "--no-progress"])
+    assert code == 0
+    table = json.loads(capsys.readouterr().out)
+    assert [r["name"] for r in table] == ["paper_file", "dwa", "paper", "straight"]
+    for row in table:
+        assert all(key in row for key in KEYS)
+        assert row["episodes"] == 4
+        for key in ("success", "collision", "timeout"):
+            k = round(row[f"{key}_rate"] * 4)
+            assert row[f"{key}_ci95"] == pytest.approx(list(wilson_interval(k, 4)))
+    assert len({r["scenario_digest"] for r in table}) == 1  # one set of scenarios for all
+    file_row, paper_row = table[0], table[2]  # the same controller twice: the same episodes
+    for key in KEYS[1:]:
+        assert file_row[key] == paper_row[key]
+    assert "vs_dwa" in file_row
+
+
+def test_every_contender_meets_the_split_seeds_and_chunks_change_nothing(setup) -> None:
+    config = load_config(setup[0])
+    seeds, kinds = split_scenarios(config, "test", 4)
+    assert np.array_equal(seeds, scenario_seeds(config.scenarios.test.seed, 4))
+    generators = tuple((g.type, g.params) for g in config.scenarios.generators)
+    settings = rollout_config(config)
+    contenders = [baseline_contender("straight", config.robot)]
+    whole = evaluate_contenders(contenders, generators, settings, seeds, kinds, chunk=4, show=0,
+                                progress=False)
+    pieces = evaluate_contenders(contenders, generators, settings, seeds, kinds, chunk=3,
+                                 show=0, progress=False)
+    assert np.array_equal(whole.seeds, seeds)
+    for key, value in whole.metrics["straight"].items():
+        np.testing.assert_array_equal(value, pieces.metrics["straight"][key], err_msg=key)
+
+
+def test_evaluate_writes_the_report(setup, tmp_path: Path) -> None:
+    config, _ = setup
+    out = tmp_path / "report"
+    code = main(["evaluate", "--baseline", "straight", "--config", str(config), "--episodes", "2",
+                 "--show", "2", "--out", str(out), "--no-progress"])
+    assert code == 0
+    assert (out / "evaluation.png").stat().st_size > 0
+    assert json.loads((out / "evaluation.json").read_text())[0]["name"] == "straight"
