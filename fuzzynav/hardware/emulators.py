@@ -28,7 +28,7 @@ import threading
 import time
 import tty
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -363,12 +363,8 @@ def pack_scan(angles_rad: np.ndarray, ranges_m: np.ndarray, quality: int = 47) -
 @dataclass
 class _Revolution:
     start_s: float  # simulated time the revolution began [s]
-    packets: bytes  # every packet of the revolution
+    n: int  # packets in a revolution
     sent: int = 0  # packets already written
-    n: int = field(init=False)
-
-    def __post_init__(self) -> None:
-        self.n = len(self.packets) // 5
 
 
 class RPLidarA2Emulator(_PtyDevice):
@@ -376,8 +372,11 @@ class RPLidarA2Emulator(_PtyDevice):
 
     Implements what a host uses: GET_INFO (0x50), GET_HEALTH (0x52), SCAN (0x20) and FORCE_SCAN
     (0x21), STOP (0x25), RESET (0x40) and the A2's motor PWM (0xF0, with payload and checksum).
-    Scanning streams one revolution every ``1 / scan_rate_hz`` simulated seconds, spread over the
-    revolution in ``chunks_per_rev`` writes; the revolution's ranges are ``source`` at its start.
+    Scanning streams one revolution every ``1 / scan_rate_hz`` simulated seconds in
+    ``chunks_per_rev`` sectors; each sector is written when the rotor has swept it, with the
+    ranges ``source`` gives at that moment (the rolling shutter of a spinning lidar), so the
+    host, which knows a revolution is complete only when the next one starts, sees data 0.2 to
+    1 revolution old.
     As on the device, nothing is measured while the motor PWM is 0, and a request that the host
     garbles (bad payload checksum) is ignored. RESET returns the emulator to its power-up state
     at once (stopped, PWM 0) and answers nothing.
@@ -405,6 +404,7 @@ class RPLidarA2Emulator(_PtyDevice):
         self._silent = threading.Event()
         self._rx = bytearray()
         self._rev: _Revolution | None = None
+        self._n_packets = 0  # beams per revolution, from the source (set by start)
 
     def start(self) -> RPLidarA2Emulator:
         """Check the source once, in the caller's thread, then serve the port."""
@@ -412,6 +412,7 @@ class RPLidarA2Emulator(_PtyDevice):
         if np.shape(angles) != np.shape(ranges) or np.ndim(angles) != 1:
             raise ValueError(f"scan source must return (R,) angles and (R,) ranges, got "
                              f"{np.shape(angles)} and {np.shape(ranges)}")
+        self._n_packets = int(np.size(ranges))
         super().start()
         return self
 
@@ -489,8 +490,7 @@ class RPLidarA2Emulator(_PtyDevice):
             self.motor_pwm = min(1023, int.from_bytes(payload, "little"))
 
     def _new_revolution(self, start_s: float) -> _Revolution:
-        angles, ranges = self.source(start_s)
-        return _Revolution(start_s, pack_scan(angles, ranges, self.quality))
+        return _Revolution(start_s, self._n_packets)
 
     def _on_tick(self) -> None:
         if not self.scanning or self.motor_pwm <= 0 or self.silent:
@@ -506,12 +506,13 @@ class RPLidarA2Emulator(_PtyDevice):
         rev = self._rev
         while True:
             frac = min(1.0, (now - rev.start_s) / period)
-            chunk = math.floor(frac * self.chunks_per_rev + 1e-9) + 1  # chunks due, incl. current
-            due = min(rev.n, math.ceil(rev.n * chunk / self.chunks_per_rev))
+            swept = math.floor(frac * self.chunks_per_rev + 1e-9)  # whole sectors swept
+            due = min(rev.n, math.ceil(rev.n * swept / self.chunks_per_rev))
             if due > rev.sent:
-                self._send(rev.packets[5 * rev.sent: 5 * due])
+                angles, ranges = self.source(min(now, rev.start_s + period))
+                self._send(pack_scan(angles, ranges, self.quality)[5 * rev.sent: 5 * due])
                 rev.sent = due
-            if rev.sent < rev.n or now < rev.start_s + period:
+            if rev.sent < rev.n:
                 return
             self.revolutions += 1
             rev = self._rev = self._new_revolution(rev.start_s + period)

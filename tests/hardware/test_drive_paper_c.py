@@ -65,6 +65,7 @@ def test_drive_brings_the_robot_to_the_goal_in_paper_c(baseline_json, tmp_path) 
                      "--max-time", "120"])
         trajectory = rig.robot.trajectory()
         command = rig.robot.command
+        board_watchdog_stops = [s for s in rig.board.stops if s.reason == "watchdog"]
     finally:
         close_rig(rig)
     records = read_drive_log(log_path)
@@ -87,7 +88,17 @@ def test_drive_brings_the_robot_to_the_goal_in_paper_c(baseline_json, tmp_path) 
                                 sensor_noise=False)).metrics
     gap = _clearance(trajectory, world, ctrl.robot.radius_m)
     assert bool(sim.arrived[0])
-    assert abs(gap - float(sim.min_clearance_m[0])) < CLEARANCE_TOL_M, (gap, sim.min_clearance_m)
+    print(f"closest approach: emulated hardware {gap:.3f} m, simulator "
+          f"{float(sim.min_clearance_m[0]):.3f} m")
+    steps = [r for r in records if r["event"] == "step"]
+    # On an overloaded machine the host may fall behind the emulated clock (skipped scans,
+    # the board's watchdog): a different closed loop, which need not match the simulator.
+    kept_up = sum(s["skipped_scans"] for s in steps) == 0 and not board_watchdog_stops
+    if kept_up:
+        sim_gap = float(sim.min_clearance_m[0])
+        assert abs(gap - sim_gap) < CLEARANCE_TOL_M, (gap, sim_gap)
+        if sim_gap > 0.1:  # a clear pass in the simulator is one on the hardware
+            assert gap > 0.0, (gap, sim_gap)
     modes = {r["mode"] for r in records if r["event"] == "step"}
     assert "OAFLC" in modes  # the oncoming robot was avoided, not merely missed
 
