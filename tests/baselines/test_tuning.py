@@ -1,0 +1,59 @@
+"""``fuzzynav tune-baseline dwa``: the study loop over DWA's weights, at a tiny budget."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from fuzzynav.baselines import DwaCodec, load_dwa_weights
+from fuzzynav.cli import main
+from tuning.baseline_tuning import DwaEpisodes, build_baseline_objective
+from tuning.config import load_config
+
+
+def _config(tmp_path: Path) -> Path:
+    data = {
+        "name": "tiny",
+        "results_dir": str(tmp_path / "results"),
+        "scenarios": {"generators": [{"type": "paper_a"}],
+                      "train": {"count": 2, "seed": 1, "resample": True},
+                      "validation": {"count": 2, "seed": 2}, "test": {"count": 2, "seed": 3}},
+        "lidar": {"n_beams": 16},
+        "simulation": {"max_time_s": 2.0, "perception": {"n_slots": 3}},
+        "search": {"sampler": {"type": "cmaes", "sigma0": 0.2}, "generations": 1,
+                   "population": 4, "n_validate": 2},
+        "n_jobs": 1,
+    }
+    path = tmp_path / "tiny.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_episodes_follow_the_contract(tmp_path: Path) -> None:
+    objective = build_baseline_objective(load_config(_config(tmp_path)))
+    episodes: DwaEpisodes = objective.episodes
+    X = np.stack([objective.x0, np.full(len(DwaCodec.names), 0.3)])
+    seeds = np.array([11, 12], dtype=np.uint64)
+    both = episodes(X, seeds, np.zeros(2, int))
+    alone = episodes(X[1:], seeds[1:], np.zeros(1, int))
+    assert both["path_ratio"].shape == (2, 2)
+    for key, value in alone.items():
+        np.testing.assert_array_equal(value[0], both[key][1, 1], err_msg=key)
+
+
+def test_tune_baseline_writes_valid_weights_and_resumes(tmp_path: Path) -> None:
+    config = _config(tmp_path)
+    assert main(["tune-baseline", "dwa", str(config), "--no-progress"]) == 0
+    run_dir = tmp_path / "results" / "tiny"
+    weights = load_dwa_weights(run_dir / "dwa.json")
+    assert weights is not None
+    doc = json.loads((run_dir / "dwa.json").read_text())
+    assert doc["provenance"]["complete_trials"] == 5  # warm start + 1 generation of 4
+    assert (run_dir / "dwa-journal.log").is_file()
+    assert not (run_dir / "journal.log").exists()  # the controller's study is not touched
+    assert main(["tune-baseline", "dwa", str(config), "--no-progress"]) == 0
+    doc = json.loads((run_dir / "dwa.json").read_text())
+    assert doc["provenance"]["complete_trials"] == 5  # resumed a finished study: no new trials

@@ -1,0 +1,186 @@
+"""``fuzzynav tune-baseline dwa CONFIG``: tune a baseline's weights as the controller is tuned.
+
+The same config gives the same scenarios (train, validation), the same robot, lidar,
+perception and noise, the same cost, the same sampler and the same budget
+(``search.generations x search.population`` plus the warm start) as ``fuzzynav tune``; only the
+parameter vector differs: the baseline's named weights in their unit box
+(``fuzzynav.baselines.DwaCodec``). The loop is :func:`tuning.study.run_search`; the study lives
+in its own journal, ``<run dir>/<baseline>-journal.log``, so rerunning resumes it and the
+controller's study is never touched. Selection follows ``tuning.export``: the best
+``search.n_validate`` trials by training cost and the warm start are re-run on the validation
+split and the best there is written to ``<run dir>/<baseline>.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fuzzynav.baselines import DwaCodec, DwaParams, dwa_policy, save_dwa_weights
+from fuzzynav.robot import RobotParams
+from fuzzynav.sim.noise import ScenarioNoise
+from fuzzynav.sim.rollout import RolloutConfig, rollout
+from tuning.config import TuneConfig
+from tuning.objective import BatchObjective, rollout_config
+
+__all__ = ["DwaEpisodes", "TUNABLE", "build_baseline_objective", "tune_baseline"]
+
+HELP = "Tune a baseline's weights like a controller."
+
+TUNABLE = ("dwa",)  # baselines with a weights codec
+
+
+@dataclass(frozen=True)
+class DwaEpisodes:
+    """Picklable ``(X (p, D), seeds (s,), kinds (s,)) -> {metric: (p, s)}`` for DWA weights.
+
+    Each candidate drives every scenario in one batch; scenario ``j``'s world and noise come
+    from ``seeds[j]`` alone (the episode-function contract of ``tuning.parallel``).
+    """
+
+    generators: tuple[tuple[str, Any], ...]  # (registered scenario name, its Params)
+    rollout_config: RolloutConfig  # robot, lidar, perception, time limit, noise
+
+    def __call__(self, X: np.ndarray, seeds: np.ndarray,
+                 kinds: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        from tuning.simulation import episode_metrics, scenario_batch
+
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        seeds = np.asarray(seeds, dtype=np.uint64)
+        world = scenario_batch(self.generators, seeds, kinds)
+        codec = DwaCodec()
+        robot: RobotParams = self.rollout_config.robot
+        parts: dict[str, list[np.ndarray]] = {}
+        for x in X:
+            policy = dwa_policy(robot, codec.decode(x))
+            result = rollout(world, policy, self.rollout_config, ScenarioNoise(seeds, 1))
+            for key, value in episode_metrics(result).items():
+                parts.setdefault(key, []).append(value)
+        return {key: np.stack(value) for key, value in parts.items()}
+
+
+def build_baseline_objective(config: TuneConfig, name: str = "dwa") -> BatchObjective:
+    """The objective over a baseline's weights, on the config's scenarios and cost."""
+    if name not in TUNABLE:
+        raise ValueError(f"baseline {name!r} has no weights to tune; tunable: {list(TUNABLE)}")
+    codec = DwaCodec()
+    episodes = DwaEpisodes(
+        generators=tuple((g.type, g.params) for g in config.scenarios.generators),
+        rollout_config=rollout_config(config),
+    )
+
+    def export(x: np.ndarray, path: Path) -> None:
+        save_dwa_weights(path, codec.decode(x), {"config": config.name})
+
+    return BatchObjective(episodes=episodes, names=codec.names, x0=codec.encode(DwaParams()),
+                          config=config, exporter=export)
+
+
+def _baseline_config(config: TuneConfig, name: str) -> TuneConfig:
+    """The config with the baseline's own journal and study name (the controller's untouched)."""
+    url = config.storage.url
+    if url is None:
+        url = str(config.run_dir / f"{name}-journal.log")
+    storage = dataclasses.replace(config.storage, url=url, study=f"{config.study_name}-{name}")
+    return dataclasses.replace(config, storage=storage)
+
+
+def tune_baseline(config: TuneConfig, name: str = "dwa", progress: bool | None = None,
+                  objective: BatchObjective | None = None) -> Path:
+    """Run (or resume) the baseline's search, select on validation, write ``<name>.json``."""
+    import optuna
+    from optuna.trial import TrialState
+    from tqdm import tqdm
+
+    from tuning.storage import claim_journal, open_storage
+    from tuning.study import run_search, trial_vector
+
+    objective = objective or build_baseline_objective(config, name)
+    tuned = _baseline_config(config, name)
+    run_dir = config.run_dir
+    run_dir.mkdir(parents=True, exist_ok=True)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    storage = open_storage(tuned.storage.url, run_dir)
+    claim = claim_journal(tuned.storage.url, run_dir)
+    bar = tqdm(total=config.search.budget, desc=f"{config.name} {name}", unit="trial",
+               disable=None if progress is None else not progress, dynamic_ncols=True)
+    try:
+        outcome = run_search(tuned, objective, storage, sole_writer=claim is not None,
+                             on_generation=lambda study, n: bar.update(n - bar.n))
+    finally:
+        bar.close()
+        if claim is not None:
+            claim.close()
+    trials = [t for t in outcome.study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))]
+    if not trials:
+        raise RuntimeError("no trial completed")
+    trials.sort(key=lambda t: t.values[0])
+    chosen = trials[: config.search.n_validate]
+    X = np.vstack([trial_vector(t, objective.names) for t in chosen] + [objective.x0])
+    validation = objective.evaluate(X, config.scenarios.validation.seed, "validation")
+    values = np.asarray(validation.values, dtype=float).reshape(len(X), -1)[:, 0]
+    values = np.where(np.isnan(values), np.inf, values)
+    best = int(np.argmin(values))
+    summary = {k: float(v[best]) for k, v in validation.summary().items()}
+    provenance = {
+        "config": config.name,
+        "baseline": name,
+        "study": tuned.storage.study,
+        "complete_trials": outcome.n_complete,
+        "budget": config.search.budget,
+        "trial": None if best == len(chosen) else chosen[best].number,
+        "train_cost": None if best == len(chosen) else float(chosen[best].values[0]),
+        "validation_cost": float(values[best]),
+        "validation_cost_of_defaults": float(values[-1]),
+        "validation_metrics": summary,
+        "unit_vector": X[best].tolist(),
+    }
+    path = run_dir / f"{name}.json"
+    save_dwa_weights(path, DwaCodec().decode(X[best]), provenance)
+    return path
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("baseline", choices=TUNABLE, help="the baseline whose weights to tune")
+    parser.add_argument("config", help="YAML config, e.g. configs/warehouse.yaml")
+    parser.add_argument("--out", metavar="DIR",
+                        help="results directory (default: results/<name>); writes <baseline>.json")
+    parser.add_argument("--n-jobs", type=int, metavar="N",
+                        help="processes per generation (default: the config's n_jobs)")
+    parser.add_argument("--generations", type=int, metavar="N",
+                        help="override search.generations (the comparison is then no longer "
+                             "at the controller's budget)")
+    parser.add_argument("--population", type=int, metavar="N", help="override search.population")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    from tuning.config import ConfigError, load_config
+
+    overrides: dict[str, object] = {}
+    if args.n_jobs is not None:
+        overrides["n_jobs"] = args.n_jobs
+    if args.generations is not None:
+        overrides["search.generations"] = args.generations
+    if args.population is not None:
+        overrides["search.population"] = args.population
+    try:
+        if args.out is not None:
+            base = load_config(args.config)
+            out = Path(args.out)
+            overrides.update({"results_dir": str(out.parent), "name": out.name,
+                              "storage.study": base.study_name})
+        config = load_config(args.config, overrides)
+    except (ConfigError, OSError) as err:
+        print(f"fuzzynav tune-baseline: {err}", file=sys.stderr)
+        return 2
+    path = tune_baseline(config, args.baseline,
+                         progress=False if args.no_progress else None)
+    print(f"{args.baseline} weights: {path}", file=sys.stderr)
+    return 0
