@@ -28,7 +28,24 @@ def _window(lo: float, hi: float, full: bool, n_beams: int):
     return int(lo_f), int(count)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
+def _near_zero(x: float, y: float) -> bool:
+    """hypot(x, y) < 1e-9, with the hypot only when both components are that small."""
+    return abs(x) < 1e-9 and abs(y) < 1e-9 and math.hypot(x, y) < 1e-9
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _hit_segment(dx, dy, best, lo, hi, ax, ay, ex, ey, num_t):
+    """Beams lo..hi-1 against one segment; branch-free so that the loop vectorises."""
+    for i in range(lo, hi):
+        den = dx[i] * ey - dy[i] * ex
+        t = num_t / den
+        u = (ax * dy[i] - ay * dx[i]) / den
+        hit = (den != 0) & (t >= 0) & (u >= 0) & (u <= 1) & (t < best[i])
+        best[i] = t if hit else best[i]
+
+
+@numba.njit(cache=True, error_model="numpy")
 def _cast(pose, ca, sa, even, walls, wall_valid, centre_xy, radius_m, active, out):
     batch, n_beams = out.shape
     step = 2.0 * math.pi / max(n_beams, 1)
@@ -51,23 +68,16 @@ def _cast(pose, ca, sa, even, walls, wall_valid, centre_xy, radius_m, active, ou
             by = walls[b, s, 1, 1] - oy
             b0 = math.atan2(ay, ax) - th
             span = (math.atan2(by, bx) - th - b0 + math.pi) % (2.0 * math.pi) - math.pi
-            full = (abs(span) > math.pi - 1e-6 or math.hypot(ax, ay) < 1e-9
-                    or math.hypot(bx, by) < 1e-9 or not even)
+            full = (abs(span) > math.pi - 1e-6 or _near_zero(ax, ay) or _near_zero(bx, by)
+                    or not even)
             start, count = _window(min(b0, b0 + span) / step, max(b0, b0 + span) / step, full,
                                    n_beams)
             ex = walls[b, s, 1, 0] - walls[b, s, 0, 0]
             ey = walls[b, s, 1, 1] - walls[b, s, 0, 1]
             num_t = ax * ey - ay * ex
             first = start % n_beams
-            for j in range(count):
-                i = first + j if first + j < n_beams else first + j - n_beams
-                den = dx[i] * ey - dy[i] * ex
-                if den == 0:
-                    continue
-                t = num_t / den
-                u = (ax * dy[i] - ay * dx[i]) / den
-                if t >= 0 and u >= 0 and u <= 1 and t < best[i]:
-                    best[i] = t
+            _hit_segment(dx, dy, best, first, min(first + count, n_beams), ax, ay, ex, ey, num_t)
+            _hit_segment(dx, dy, best, 0, first + count - n_beams, ax, ay, ex, ey, num_t)
         for k in range(centre_xy.shape[1]):
             if not active[b, k]:
                 continue
@@ -107,7 +117,7 @@ def cast_rays(pose, angles, walls, wall_valid, centre_xy, radius_m, active, even
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _detect(ranges, angles, ca, sa, pose, range_min, range_max, max_gap, break_d, break_f, min_r,
             max_r, extent_m, k_slots, out_c, out_r, out_rho, out_s, out_v):
     batch, n = ranges.shape
@@ -249,7 +259,7 @@ def detect(params, ranges_m, angles, est_pose):
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _associate(t, c_old, v_old, p_old, t_old, n_old, valid_old, det_c, det_r, det_s, det_v,
                gate_m, q, r_meas, p_v0, max_speed, out_c, out_r, out_v, out_p, out_t, out_n,
                out_s, out_valid):
@@ -364,7 +374,7 @@ def associate(params, state, det, t):
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _obstacles(t_s, start_xy, velocity_xy, kind, t_appear, patrol_xy, n_patrol, speed, valid,
                kind_cv, kind_patrol, out_c, out_v, out_active):
     batch, k = valid.shape
@@ -426,7 +436,7 @@ def obstacle_state(obstacles, t_s, kind_cv, kind_patrol):
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _clearance(walls, wall_valid, centre_xy, radius_m, active, xy, robot_radius_m, out):
     for b in range(xy.shape[0]):
         x, y = xy[b, 0], xy[b, 1]
