@@ -112,6 +112,9 @@ def export_results(
     (run_dir / "report.md").write_text(_report(config, metrics), encoding="utf-8")
     objective.export(X[best], run_dir / "controller.json")
     _plot(study, complete, run_dir, objective)
+    draw = getattr(objective, "draw", None)
+    if draw is not None:
+        draw(X[best], run_dir, _split_seed(config, "test"))
     return Selection(trial=chosen.number, x=X[best], metrics=metrics)
 
 

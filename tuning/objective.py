@@ -14,7 +14,7 @@ import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal, Protocol
+from typing import Any, Literal, Protocol
 
 import numpy as np
 
@@ -88,6 +88,8 @@ class BatchObjective:
     x0: np.ndarray  # (D,) warm start in [0, 1]
     config: TuneConfig  # cost weights, objectives, split sizes and seeds, n_jobs
     exporter: Callable[[np.ndarray, Path], None] | None = None  # vector -> controller JSON
+    # (x, x0, run_dir, test seed) -> PNGs of the chosen controller beside the warm start
+    pictures: Callable[[np.ndarray, np.ndarray, Path, int], list[Path]] | None = None
 
     def __post_init__(self) -> None:
         self.x0 = np.asarray(self.x0, dtype=float)
@@ -119,6 +121,12 @@ class BatchObjective:
         seeds = scenario_seeds(self.config.scenarios.train.seed, count)
         kinds = np.arange(count) % len(self.config.scenarios.generators)
         return benchmark_generation(self.episodes, X, seeds, n_jobs, repeats, kinds)
+
+    def draw(self, x: np.ndarray, run_dir: Path, test_seed: int) -> list[Path]:
+        """Pictures of controller ``x`` beside the warm start (none without ``pictures``)."""
+        if self.pictures is None:
+            return []
+        return self.pictures(np.asarray(x, dtype=float), self.x0, run_dir, test_seed)
 
     def export(self, x: np.ndarray, path: Path) -> None:
         if self.exporter is not None:
@@ -159,6 +167,7 @@ def build_objective(config: TuneConfig) -> BatchObjective:
         x0=start_vector(config),
         config=config,
         exporter=ControllerExporter(config),
+        pictures=RunPictures(episodes),
     )
 
 
@@ -199,6 +208,62 @@ def start_vector(config: TuneConfig) -> np.ndarray:
     return codec.encode(
         params_from_controller_file(load_controller(config.controller.start), limits)
     )
+
+
+@dataclass(frozen=True)
+class RunPictures:
+    """Membership functions before and after, the tuned rule tables, and test trajectories."""
+
+    episodes: Any  # tuning.simulation.SimulationEpisodes
+    n_trajectories: int = 3  # test scenarios drawn, each with both controllers
+
+    def __call__(self, x: np.ndarray, x0: np.ndarray, run_dir: Path, test_seed: int) -> list[Path]:
+        from fuzzynav.plots.membership import plot_membership_functions, plot_rule_tables
+        from fuzzynav.plots.trajectory import ZoneStyle, plot_episode
+        from tuning.parallel import scenario_seeds
+
+        codec = ParamCodec(self.episodes.limits)
+        tuned, start = codec.decode(x), codec.decode(x0)
+        paths = [
+            plot_membership_functions(
+                [start, tuned],
+                run_dir / "membership.png",
+                names=["start (paper baseline)", "tuned"],
+                limits=codec.limits,
+                title="membership functions before and after",
+            ),
+            plot_rule_tables(
+                tuned, run_dir / "rules.png", limits=codec.limits, title="tuned rule tables"
+            ),
+        ]
+        seeds = scenario_seeds(test_seed, self.n_trajectories)
+        kinds = np.arange(len(seeds)) % len(self.episodes.generators)
+        world, result = self.episodes.run(np.vstack([x, x0]), seeds, kinds, record=True)
+        m = result.metrics
+        for i, (label, params) in enumerate((("tuned", tuned), ("start", start))):
+            zones = ZoneStyle(
+                obstacle_radius_m=float(params.obstacle_radius_m),
+                robot_radius_m=self.episodes.rollout_config.robot.radius_m,
+                gamma_m=float(params.gamma_m),
+                horizon_s=float(params.horizon_s),
+                obstacle_speed_max_mps=codec.limits.obstacle_speed_max_mps,
+            )
+            for j in range(len(seeds)):
+                b = i * len(seeds) + j
+                outcome = (
+                    "arrived" if m.arrived[b] else "collided" if m.collided[b] else "timed out"
+                )
+                path = run_dir / f"test_{j}_{label}.png"
+                plot_episode(
+                    world,
+                    result.trajectory,
+                    b,
+                    path,
+                    zones=zones,
+                    title=f"test scenario {j}, {label}: {outcome}",
+                )
+                paths.append(path)
+        return paths
 
 
 @dataclass(frozen=True)

@@ -88,3 +88,12 @@ def test_start_from_a_controller_file(tmp_path):
 def test_unknown_simulation_key_names_the_field(tmp_path):
     with pytest.raises(ValueError, match="simulation.max_time"):
         _config(tmp_path, simulation={"max_time": 5})
+
+
+def test_pictures_of_the_chosen_controller(tmp_path):
+    objective = build_objective(_config(tmp_path))
+    paths = objective.draw(np.clip(objective.x0 + 0.05, 0, 1), tmp_path, test_seed=2)
+    names = sorted(p.name for p in paths)
+    assert "membership.png" in names and "rules.png" in names
+    assert {"test_0_tuned.png", "test_0_start.png"} <= set(names)
+    assert all(p.stat().st_size > 10_000 for p in paths)
