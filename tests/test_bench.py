@@ -1,0 +1,26 @@
+"""``fuzzynav bench --quick --json``: the keys, at tiny sizes (no timing assertions)."""
+
+from __future__ import annotations
+
+import json
+
+import fuzzynav.bench as bench
+from fuzzynav.cli import main
+
+KEYS = ("fis_evals_per_s", "skfuzzy_evals_per_s", "closed_loop_steps_per_s",
+        "reference_steps_per_s", "generation_s_1job", "generation_s_2jobs", "runtime_step_ms")
+
+TINY = bench.BenchSizes(fis_n=500, fis_repeats=1, skfuzzy_n=20, loop_n=20, batch_sizes=(2, 4),
+                        sim_steps=2, loop_episodes=1, n_beams=32, n_moving=2, population=4,
+                        scenarios=2, max_time_s=0.3, generation_repeats=1, runtime_steps=3)
+
+
+def test_bench_quick_json_has_the_keys(monkeypatch, capsys) -> None:
+    monkeypatch.setattr(bench, "QUICK", TINY)  # the quick path, at test size
+    assert main(["bench", "--quick", "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    for key in KEYS:
+        assert isinstance(result[key], float) and result[key] > 0, key
+    assert result["sizes"]["n_beams"] == 32
+    assert "threads_env" in result["machine"]
+    assert bench.format_bench(result).count("\n") >= 4
