@@ -34,6 +34,16 @@ def _near_zero(x: float, y: float) -> bool:
     return abs(x) < 1e-9 and abs(y) < 1e-9 and math.hypot(x, y) < 1e-9
 
 
+@numba.njit(cache=True, inline="always")
+def _ring(i: int, n: int) -> int:
+    """i % n for i a few turns either side of [0, n), without an integer division."""
+    while i < 0:
+        i += n
+    while i >= n:
+        i -= n
+    return i
+
+
 @numba.njit(cache=True, inline="always", error_model="numpy")
 def _hit_segment(dx, dy, best, lo, hi, ax, ay, ex, ey, num_t):
     """Beams lo..hi-1 against one segment; branch-free so that the loop vectorises."""
@@ -147,7 +157,7 @@ def _detect(ranges, angles, ca, sa, pose, range_min, range_max, max_gap, break_d
             linked = False
             if ok[i]:
                 for s in range(1, max_gap + 2):
-                    j = (i - s) % n
+                    j = _ring(i - s, n)
                     if j == i:
                         break
                     if ok[j]:
@@ -168,7 +178,7 @@ def _detect(ranges, angles, ca, sa, pose, range_min, range_max, max_gap, break_d
         n_q = 0
         m = 0
         while m < n:  # clusters in scan order from the first start (the scan is a ring)
-            i0 = (first + m) % n
+            i0 = _ring(first + m, n)
             if not ok[i0]:
                 m += 1
                 continue
@@ -177,7 +187,7 @@ def _detect(ranges, angles, ca, sa, pose, range_min, range_max, max_gap, break_d
             n_mem += 1
             m += 1
             while m < n:
-                i = (first + m) % n
+                i = _ring(first + m, n)
                 if ok[i]:
                     if start[i]:
                         break
