@@ -39,6 +39,11 @@ class ZoneStyle:
     obstacle_speed_max_mps: float = 0.3  # V_omax [m/s]
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> float:
+    """z of the cross product of two 2-D vectors."""
+    return float(a[0] * b[1] - a[1] * b[0])
+
+
 def _hull_outline(c1, heading, r1, x, r2, n=90) -> np.ndarray:
     """(M, 2) closed outline of the convex hull of two discs."""
     c1 = np.asarray(c1, float)
@@ -51,7 +56,7 @@ def _hull_outline(c1, heading, r1, x, r2, n=90) -> np.ndarray:
     def half(points):
         out: list[np.ndarray] = []
         for p in points:
-            while len(out) >= 2 and np.cross(out[-1] - out[-2], p - out[-2]) <= 0:
+            while len(out) >= 2 and _cross(out[-1] - out[-2], p - out[-2]) <= 0:
                 out.pop()
             out.append(p)
         return out
