@@ -5,8 +5,9 @@ aisles of ``aisle_width_m`` between ``n_aisles + 1`` racks, and a side aisle of 
 beyond the outer racks. The robot starts at the left end of one aisle, drives it to the right
 cross aisle, follows the cross aisle to another aisle and ends inside it. People walk back and
 forth along an aisle or a cross aisle, anywhere across it; forklifts drive back and forth along a
-cross aisle keeping to one side of it (``forklift_wall_gap_m`` from the wall), as vehicles do, so
-the rest of the aisle is left to pass in; they do not give way. Pallets appear (static) at random
+cross aisle in its outer lane (``forklift_wall_gap_m`` from the building's wall), as vehicles
+keep to a lane, so the rest of the aisle is left to pass in and a robot leaving an aisle sees them
+coming; they do not give way. Pallets appear (static) at random
 times in the robot's two aisles, off their centre lines so the aisle stays passable.
 """
 
@@ -39,8 +40,8 @@ class WarehouseParams:
     n_forklifts: int = 1  # forklifts driving along a cross aisle
     forklift_radius_m: float = 0.6  # [m]
     forklift_speed_mps: float = 0.3  # [m/s]
-    forklift_wall_gap_m: float = 0.15  # forklifts keep to one side of their cross aisle, this
-    # far from its wall, leaving the rest of the aisle to pass in [m]
+    forklift_wall_gap_m: float = 0.15  # forklifts keep to the outer lane of their cross aisle,
+    # this far from the building's wall, leaving the rest of the aisle to pass in [m]
     n_pallets: int = 2  # static pallets appearing in the robot's aisles
     pallet_radius_m: float = 0.4  # [m]
     pallet_appear_max_s: float = 30.0  # pallets appear uniformly in [0, this] [s]
@@ -130,10 +131,12 @@ def _one(p: WarehouseParams, rng: np.random.Generator) -> World:
         lines = aisle_lines + [((x + rng.uniform(-0.25, 0.25) * c, y0), (x, y1))
                                for (x, y0), (_, y1) in cross_lines]
         add_walker(p.person_radius_m, speed, lines)
+    # Forklifts use the outer lane of a cross aisle, along the building's wall, so that a robot
+    # leaving an aisle sees one coming before it is in its way.
     lane = c / 2 - p.forklift_radius_m - p.forklift_wall_gap_m  # lane offset from the centre
+    lanes = [((x + side * lane, y0), (x + side * lane, y1))
+             for ((x, y0), (_, y1)), side in zip(cross_lines, (-1.0, 1.0), strict=True)]
     for _ in range(int(p.n_forklifts)):
-        side = rng.choice([-1.0, 1.0])
-        lanes = [((x + side * lane, y0), (x + side * lane, y1)) for (x, y0), (_, y1) in cross_lines]
         add_walker(p.forklift_radius_m, p.forklift_speed_mps, lanes)
     for _ in range(int(p.n_pallets)):
         for _ in range(100):
