@@ -6,9 +6,10 @@ beyond the outer racks. The robot starts at the left end of one aisle, drives it
 cross aisle, follows the cross aisle to another aisle and ends inside it. People walk back and
 forth along an aisle or a cross aisle, anywhere across it; forklifts drive back and forth along a
 cross aisle in its outer lane (``forklift_wall_gap_m`` from the building's wall), as vehicles
-keep to a lane, so the rest of the aisle is left to pass in and a robot leaving an aisle sees them
-coming; they do not give way. Pallets appear (static) at random
-times in the robot's two aisles, off their centre lines so the aisle stays passable.
+keep to a lane, so a robot leaving an aisle sees them coming; they do not give way. The route
+turns in the middle of the inner lane they leave, as a route planner that knows the lanes would.
+Pallets appear (static) at random times in the robot's two aisles, off their centre lines so the
+aisle stays passable.
 """
 
 from __future__ import annotations
@@ -100,9 +101,15 @@ def _one(p: WarehouseParams, rng: np.random.Generator) -> World:
     aisle_y = np.array([i * (d + a) + d + a / 2 for i in range(p.n_aisles)])
     i, j = rng.choice(p.n_aisles, size=2, replace=False)
     x_left, x_right = c / 2, length - c / 2
+    # Forklifts use the outer lane of a cross aisle, along the building's wall, so that a robot
+    # leaving an aisle sees one coming before it is in its way; the route's corners lie in the
+    # middle of the inner lane that is left (between the rack ends and a forklift's side).
+    lane = c / 2 - p.forklift_radius_m - p.forklift_wall_gap_m  # lane offset from the centre
+    inner = 0.5 * (c / 2 + lane - p.forklift_radius_m) if p.n_forklifts else 0.0
+    x_turn = x_right - inner
     x_goal = rng.uniform(c + 2.0, c + p.rack_length_m - 2.0)
     start = (x_left, aisle_y[i], 0.0)
-    route = [(x_right, aisle_y[i]), (x_right, aisle_y[j]), (x_goal, aisle_y[j])]
+    route = [(x_turn, aisle_y[i]), (x_turn, aisle_y[j]), (x_goal, aisle_y[j])]
     keep = [np.array(start[:2])] + [np.array(w) for w in route]
     ys_all = np.concatenate([aisle_y, [-a / 2, top + a / 2]])  # aisles and side aisles
 
@@ -131,9 +138,6 @@ def _one(p: WarehouseParams, rng: np.random.Generator) -> World:
         lines = aisle_lines + [((x + rng.uniform(-0.25, 0.25) * c, y0), (x, y1))
                                for (x, y0), (_, y1) in cross_lines]
         add_walker(p.person_radius_m, speed, lines)
-    # Forklifts use the outer lane of a cross aisle, along the building's wall, so that a robot
-    # leaving an aisle sees one coming before it is in its way.
-    lane = c / 2 - p.forklift_radius_m - p.forklift_wall_gap_m  # lane offset from the centre
     lanes = [((x + side * lane, y0), (x + side * lane, y1))
              for ((x, y0), (_, y1)), side in zip(cross_lines, (-1.0, 1.0), strict=True)]
     for _ in range(int(p.n_forklifts)):
