@@ -127,7 +127,7 @@ def tune_baseline(config: TuneConfig, name: str = "dwa", progress: bool | None =
     values = np.asarray(validation.values, dtype=float).reshape(len(X), -1)[:, 0]
     values = np.where(np.isnan(values), np.inf, values)
     best = int(np.argmin(values))
-    summary = {k: float(v[best]) for k, v in validation.summary().items()}
+    summary = {k: _finite(v[best]) for k, v in validation.summary().items()}
     provenance = {
         "config": config.name,
         "baseline": name,
@@ -144,6 +144,11 @@ def tune_baseline(config: TuneConfig, name: str = "dwa", progress: bool | None =
     path = run_dir / f"{name}.json"
     save_dwa_weights(path, DwaCodec().decode(X[best]), provenance)
     return path
+
+
+def _finite(value: float) -> float | None:
+    value = float(value)
+    return value if np.isfinite(value) else None  # JSON has no NaN
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

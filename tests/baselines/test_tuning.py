@@ -32,6 +32,10 @@ def _config(tmp_path: Path) -> Path:
     return path
 
 
+def _no_constant(name: str) -> None:
+    raise AssertionError(f"{name} in a JSON file")
+
+
 def test_episodes_follow_the_contract(tmp_path: Path) -> None:
     objective = build_baseline_objective(load_config(_config(tmp_path)))
     episodes: DwaEpisodes = objective.episodes
@@ -50,7 +54,7 @@ def test_tune_baseline_writes_valid_weights_and_resumes(tmp_path: Path) -> None:
     run_dir = tmp_path / "results" / "tiny"
     weights = load_dwa_weights(run_dir / "dwa.json")
     assert weights is not None
-    doc = json.loads((run_dir / "dwa.json").read_text())
+    doc = json.loads((run_dir / "dwa.json").read_text(), parse_constant=_no_constant)
     assert doc["provenance"]["complete_trials"] == 5  # warm start + 1 generation of 4
     assert (run_dir / "dwa-journal.log").is_file()
     assert not (run_dir / "journal.log").exists()  # the controller's study is not touched
