@@ -24,7 +24,8 @@ Each control period, for every episode:
    is a stop (the wheel limits then brake as hard as allowed).
 
 The progress term is ours: with only the heading term the robot circles a goal it must reach
-within a few centimetres. DWA sees what the fuzzy controller sees: the estimated pose and wheel
+within a few centimetres. Its actions report ``MODE_TFLC`` (one controller, no switch), or
+``MODE_ARRIVED`` at the goal. DWA sees what the fuzzy controller sees: the estimated pose and wheel
 speeds, the current waypoint, and the perceived obstacles (walls as chains of circles).
 Shape letters: B episodes, N candidate commands, T arc points, K obstacle slots.
 """
