@@ -16,7 +16,7 @@ from fuzzynav.sim.lidar import beam_angles, cast_rays, scan
 from fuzzynav.sim.metrics import clearance
 from fuzzynav.sim.obstacles import obstacle_state
 from fuzzynav.sim.perception import PerceptionParams, TrackState, _associate, detect, perceive
-from fuzzynav.sim.world import KIND_CONSTANT_VELOCITY, KIND_PATROL
+from fuzzynav.sim.world import KIND_CONSTANT_VELOCITY, KIND_PATROL, rectangles_to_segments
 
 needs_numba = pytest.mark.skipif(not numba_available(), reason="numba is not installed "
                                  "(the optional 'fast' extra)")
@@ -106,31 +106,41 @@ def _assert_tracks_equal(fast, ref):
                                    err_msg=name)
 
 
+def _moving_room(t: float, batch: int = 6):
+    """A room with a pillar and three discs walking across it; (pose, walls, ..., active)."""
+    room = rectangles_to_segments(np.array([[-4.0, -3.0, 5.0, 4.0], [2.0, 2.0, 2.6, 2.6]]))
+    walls = np.broadcast_to(room, (batch, 8, 2, 2))
+    offs = np.linspace(0.0, 0.5, batch)[:, None, None]
+    centre = (np.array([[1.5, 0.0], [-1.5, 1.0], [0.0, -1.8]]) + offs
+              + np.array([[0.0, 0.3], [0.25, 0.0], [-0.2, 0.1]]) * t)
+    radius = np.broadcast_to(np.array([0.25, 0.3, 0.2]), (batch, 3))
+    pose = np.column_stack([0.1 * t + np.linspace(0, 0.3, batch), np.zeros(batch),
+                            0.2 * t + np.linspace(-1, 1, batch)])
+    return pose, walls, np.ones((batch, 8), bool), centre, radius, np.ones((batch, 3), bool)
+
+
 @needs_numba
 @pytest.mark.parametrize("n_slots", [3, 10])
 def test_numba_associate_equals_numpy(n_slots):
-    """Scan after scan of a moving warehouse: each step both kernels update the same tracks."""
+    """Scan after scan of moving discs: each step both kernels update the same tracks."""
     lidar = LidarParams(n_beams=200, dropout_prob=0.05)
     angles = beam_angles(lidar)
-    params = PerceptionParams(n_slots=n_slots, gate_m=0.8)
-    world = bench_world(6, n_moving=5, seed=1)
+    params = PerceptionParams(n_slots=n_slots)
     rng = np.random.default_rng(2)
-    pose = np.column_stack([world.start_pose[:, :2], rng.uniform(-3.0, 3.0, 6)])
     ref = TrackState.empty(6, n_slots)
     matched = 0
     for k, t in enumerate(np.cumsum(rng.uniform(0.05, 0.15, 8))):
-        obs = obstacle_state(world.obstacles, 5.0 + t)
-        pose = pose + rng.normal(0.0, 0.02, pose.shape)
-        ranges = scan(lidar, cast_rays(pose, angles, world.walls, world.wall_valid,
-                                       obs.centre_xy, obs.radius_m, obs.active), rng)
-        det = detect(params, ranges, angles, pose, backend="numpy")
+        pose, *rest = _moving_room(t)
+        ranges = scan(lidar, cast_rays(pose, angles, *rest), rng)
+        est = pose + rng.normal(0.0, 0.01, pose.shape)
+        det = detect(params, ranges, angles, est, backend="numpy")
         times = np.full(6, t)
         times[0] += 0.05 * k  # irregular intervals for one episode
         new = _associate(params, ref, det, times, backend="numpy")
         _assert_tracks_equal(_associate(params, ref, det, times, backend="numba"), new)
         matched += int(((new.n_updates > 1) & ~new.structure).sum())
         ref = new
-    assert matched >= 5  # the Kalman branch ran, not only new tracks
+    assert matched >= 10, matched  # the Kalman branch ran, not only new tracks
 
 
 @needs_numba
