@@ -27,7 +27,9 @@ The progress term is ours: with only the heading term the robot circles a goal i
 within a few centimetres. Its actions report ``MODE_TFLC`` (one controller, no switch), or
 ``MODE_ARRIVED`` at the goal. DWA sees what the fuzzy controller sees: the estimated pose and wheel
 speeds, the current waypoint, and the perceived obstacles (walls as chains of circles).
-Shape letters: B episodes, N candidate commands, T arc points, K obstacle slots.
+Each weight is one number for the whole batch or an array (B,) with one value per episode, so one
+rollout evaluates a population of weight sets times scenarios (``tuning.baseline_tuning``).
+Shape letters: B episodes, P weight sets, N candidate commands, T arc points, K obstacle slots.
 """
 
 from __future__ import annotations
@@ -62,24 +64,66 @@ DWA_BOUNDS: dict[str, tuple[float, float]] = {
 }
 
 
-@dataclass(frozen=True)
-class DwaParams:
-    """DWA's weights; the defaults are hand-set, the tuner searches :data:`DWA_BOUNDS`."""
+Weight = float | np.ndarray  # one value [unit of the field], or one per episode (B,)
 
-    heading_weight: float = 0.3  # alpha, alignment with the waypoint at the arc's end [-]
-    clearance_weight: float = 2.0  # beta, distance to the nearest obstacle on the arc [-]
-    velocity_weight: float = 1.0  # gamma, forward speed [-]
-    progress_weight: float = 0.5  # distance gained toward the waypoint [-]
-    horizon_s: float = 2.0  # how far ahead each arc is followed [s]
-    clearance_cap_m: float = 1.5  # free travel along an arc beyond this scores as this [m]
-    safety_margin_m: float = 0.05  # added to the robot radius for contact [m]
+
+@dataclass(frozen=True, eq=False)
+class DwaParams:
+    """DWA's weights; the defaults are hand-set, the tuner searches :data:`DWA_BOUNDS`.
+
+    Every field is a number, or an array (B,) of per-episode values (all fields then share B;
+    a number stands for every episode).
+    """
+
+    heading_weight: Weight = 0.3  # alpha, alignment with the waypoint at the arc's end [-]
+    clearance_weight: Weight = 2.0  # beta, distance to the nearest obstacle on the arc [-]
+    velocity_weight: Weight = 1.0  # gamma, forward speed [-]
+    progress_weight: Weight = 0.5  # distance gained toward the waypoint [-]
+    horizon_s: Weight = 2.0  # how far ahead each arc is followed [s]
+    clearance_cap_m: Weight = 1.5  # free travel along an arc beyond this scores as this [m]
+    safety_margin_m: Weight = 0.05  # added to the robot radius for contact [m]
 
     def __post_init__(self) -> None:
+        sizes = set()
         for name, (low, high) in DWA_BOUNDS.items():
             value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value)
-                    and low <= value <= high):
+            if isinstance(value, np.ndarray):
+                if value.ndim != 1 or not np.issubdtype(value.dtype, np.number) or not np.all(
+                        np.isfinite(value) & (value >= low) & (value <= high)):
+                    raise ValueError(f"dwa.{name} must be numbers (B,) in [{low}, {high}]")
+                sizes.add(value.shape[0])
+            elif isinstance(value, bool) or not (isinstance(value, int | float)
+                                                 and math.isfinite(value)
+                                                 and low <= value <= high):
                 raise ValueError(f"dwa.{name} must be a number in [{low}, {high}], got {value!r}")
+        if len(sizes) > 1:
+            raise ValueError(f"dwa: per-episode weights disagree on B: {sorted(sizes)}")
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, DwaParams):
+            return NotImplemented
+        return all(np.array_equal(getattr(self, n), getattr(other, n)) for n in DWA_BOUNDS)
+
+    __hash__ = None  # type: ignore[assignment]  # arrays are not hashable
+
+    @property
+    def batch(self) -> int | None:
+        """B of the per-episode weights, or None when every weight is one number."""
+        for name in DWA_BOUNDS:
+            value = getattr(self, name)
+            if isinstance(value, np.ndarray):
+                return int(value.shape[0])
+        return None
+
+    def take(self, index: np.ndarray) -> DwaParams:
+        """The weights of episodes ``index`` (B',): ``np.repeat(np.arange(P), S)`` repeats
+        each of P weight sets over its S scenarios, candidate index outer."""
+        index = np.asarray(index, dtype=int)
+        if self.batch is None:
+            return DwaParams(**{n: np.full(index.shape, float(getattr(self, n)))
+                                for n in DWA_BOUNDS})
+        return DwaParams(**{n: np.broadcast_to(getattr(self, n), (self.batch,))[index]
+                            for n in DWA_BOUNDS})
 
     @staticmethod
     def from_mapping(weights: Mapping[str, Any] | None) -> DwaParams:
@@ -106,18 +150,25 @@ class DwaCodec:
         return (x - self.low) / (self.high - self.low)
 
     def decode(self, x: np.ndarray) -> DwaParams:
-        """The weights of a vector (D,); it is clipped to the unit box first."""
+        """The weights of a vector (D,), or of P vectors (P, D) as per-episode weights (P,);
+        clipped to the unit box first."""
         u = np.clip(np.asarray(x, dtype=float), 0.0, 1.0)
-        if u.shape != (len(self.names),):
-            raise ValueError(f"a DWA vector has shape ({len(self.names)},), got {u.shape}")
-        values = self.low + u * (self.high - self.low)
-        return DwaParams(**{n: float(v) for n, v in zip(self.names, values, strict=True)})
+        if u.ndim not in (1, 2) or u.shape[-1] != len(self.names):
+            raise ValueError(f"a DWA vector has shape ({len(self.names)},) or "
+                             f"(P, {len(self.names)}), got {u.shape}")
+        values = self.low + u * (self.high - self.low)  # (D,) or (P, D)
+        if u.ndim == 1:
+            return DwaParams(**{n: float(v) for n, v in zip(self.names, values, strict=True)})
+        return DwaParams(**{n: values[:, i].copy() for i, n in enumerate(self.names)})
 
 
 def arc_points(pose: np.ndarray, v_mps: np.ndarray, omega_radps: np.ndarray,
                t_s: np.ndarray) -> np.ndarray:
     """Poses (B, N, T, 3) after following (v, omega) (B, N) from ``pose`` (B, 3) for times
-    ``t_s`` (T,): the exact arc, written with the chord so that omega -> 0 is a straight line."""
+    ``t_s`` (T,), or per episode (B, T): the exact arc, written with the chord so that
+    omega -> 0 is a straight line."""
+    t_s = np.asarray(t_s)
+    t_s = t_s[:, None, :] if t_s.ndim == 2 else t_s  # (B, 1, T) or (T,) [s]
     phi = omega_radps[..., None] * t_s  # (B, N, T) [rad]
     chord = v_mps[..., None] * t_s * np.sinc(phi / (2.0 * np.pi))  # 2 v sin(phi/2) / omega [m]
     mid = pose[:, None, None, 2] + 0.5 * phi  # heading of the chord [rad]
@@ -129,6 +180,8 @@ def arc_points(pose: np.ndarray, v_mps: np.ndarray, omega_radps: np.ndarray,
 def dwa_policy(robot: RobotParams, params: DwaParams | None = None,
                samples_per_wheel: int = 7, n_points: int = 8) -> Policy:
     """The DWA policy for ``robot``'s wheel limits (module docstring, steps 1-5).
+
+    Per-episode weights (``params.batch`` B) must match the batch of every observation.
 
     Args:
         samples_per_wheel: n, grid points per wheel over its window (N = n^2 candidates).
@@ -143,15 +196,20 @@ def dwa_policy(robot: RobotParams, params: DwaParams | None = None,
     track = robot.track_width_m  # [m]
     u = np.linspace(0.0, 1.0, samples_per_wheel)
     u_left, u_right = (a.ravel() for a in np.meshgrid(u, u, indexing="ij"))  # (N,) left outer
-    t = p.horizon_s * np.arange(1, n_points + 1) / n_points  # (T,) [s]
-    t_before = np.concatenate([[0.0], t[:-1]])  # (T,) the point before each one [s]
-    contact_m = robot.radius_m + p.safety_margin_m  # [m]
+    # Each weight as (B, 1) or (1, 1), to broadcast over the (B, N) candidates.
+    w = {n: np.asarray(getattr(p, n), dtype=float).reshape(-1, 1) for n in DWA_BOUNDS}
+    t = w["horizon_s"] * np.arange(1, n_points + 1) / n_points  # (B, T) or (1, T) [s]
+    t_before = np.concatenate([np.zeros_like(t[:, :1]), t[:, :-1]], axis=1)  # the point
+    # before each one, (B, T) or (1, T) [s]
+    contact_m = robot.radius_m + w["safety_margin_m"][:, :, None, None]  # (B|1, 1, 1, 1) [m]
     # Braking starts late by two periods: the speed estimate is one period old and the
     # command acts over the next one [s].
     reaction_s = 2.0 * robot.control_period_s
 
     def policy(obs: Observation) -> Action:
         wheels = obs.est_wheel_speeds_mps  # (B, 2) [m/s]
+        if p.batch is not None and p.batch != wheels.shape[0]:
+            raise ValueError(f"dwa: weights for {p.batch} episodes, a batch of {wheels.shape[0]}")
         lo = np.maximum(wheels - dv, -vmax)
         hi = np.minimum(wheels + dv, vmax)
         left = lo[:, :1] + (hi[:, :1] - lo[:, :1]) * u_left  # (B, N) [m/s]
@@ -161,9 +219,8 @@ def dwa_policy(robot: RobotParams, params: DwaParams | None = None,
         arc = arc_points(obs.est_pose, v, omega, t)  # (B, N, T, 3)
 
         o = obs.obstacles
-        centre = o.centre_xy[:, None, :, :] + o.velocity_xy[:, None, :, :] * t[None, :, None,
-                                                                                 None]
-        # centre: (B, T, K, 2) predicted obstacle centres [m]
+        # (B, T, K, 2) predicted obstacle centres [m]
+        centre = o.centre_xy[:, None, :, :] + o.velocity_xy[:, None, :, :] * t[:, :, None, None]
         d = arc[:, :, :, None, :2] - centre[:, None]  # (B, N, T, K, 2)
         gap = np.hypot(d[..., 0], d[..., 1]) - o.radius_m[:, None, None, :] - contact_m
         gap = np.where(o.valid[:, None, None, :], gap, np.inf).min(axis=-1,
@@ -171,7 +228,8 @@ def dwa_policy(robot: RobotParams, params: DwaParams | None = None,
         hit = gap <= 0.0
         first = np.argmax(hit, axis=-1)  # (B, N) index of the first contact point
         # dist(v, omega): travel along the arc up to the last point before contact [m].
-        free = np.where(hit.any(axis=-1), np.abs(v) * t_before[first], np.inf)  # (B, N)
+        t_free = np.take_along_axis(t_before, first, axis=1)  # (B, N) [s]
+        free = np.where(hit.any(axis=-1), np.abs(v) * t_free, np.inf)  # (B, N) [m]
         brake = np.maximum(free - np.abs(v) * reaction_s, 0.0)  # [m]
         admissible = np.abs(v) <= np.sqrt(2.0 * amax * brake)  # Fox et al., Eq. (12)
 
@@ -181,12 +239,14 @@ def dwa_policy(robot: RobotParams, params: DwaParams | None = None,
         bearing = np.arctan2(to_target[..., 1], to_target[..., 0]) - end[..., 2]
         bearing = (bearing + np.pi) % (2.0 * np.pi) - np.pi  # (B, N) [rad]
         heading = 1.0 - np.abs(bearing) / np.pi
-        clearance = np.minimum(free, p.clearance_cap_m) / p.clearance_cap_m
+        cap = w["clearance_cap_m"]  # (B|1, 1) [m]
+        clearance = np.minimum(free, cap) / cap
         velocity = v / vmax
         d_now = np.hypot(*(obs.target_xy - obs.est_pose[:, :2]).T)[:, None]  # (B, 1) [m]
-        progress = (d_now - np.hypot(to_target[..., 0], to_target[..., 1])) / (vmax * p.horizon_s)
-        score = (p.heading_weight * heading + p.clearance_weight * clearance
-                 + p.velocity_weight * velocity + p.progress_weight * progress)
+        progress = ((d_now - np.hypot(to_target[..., 0], to_target[..., 1]))
+                    / (vmax * w["horizon_s"]))
+        score = (w["heading_weight"] * heading + w["clearance_weight"] * clearance
+                 + w["velocity_weight"] * velocity + w["progress_weight"] * progress)  # (B, N)
         score = np.where(admissible, score, -np.inf)  # (B, N)
 
         best = np.argmax(score, axis=1)  # (B,)
@@ -202,7 +262,9 @@ def dwa_policy(robot: RobotParams, params: DwaParams | None = None,
 
 def save_dwa_weights(path: str | Path, params: DwaParams,
                      provenance: Mapping[str, Any] | None = None) -> None:
-    """Write ``params`` as a small JSON file (format ``fuzzynav-dwa/1``)."""
+    """Write ``params`` (one weight set) as a small JSON file (format ``fuzzynav-dwa/1``)."""
+    if params.batch is not None:
+        raise ValueError("dwa: a weights file holds one weight set, not per-episode weights")
     doc = {"format": DWA_FORMAT, "weights": asdict(params), "provenance": dict(provenance or {})}
     Path(path).write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -97,6 +98,19 @@ def _observation(rng: np.random.Generator, b: int = 4, k: int = 3) -> Observatio
     )
 
 
+def _episode(obs: Observation, b: int) -> Observation:
+    """Episode ``b`` of an observation, as a batch of one."""
+    o = obs.obstacles
+    one = slice(b, b + 1)
+    return dataclasses.replace(
+        obs, est_pose=obs.est_pose[one], est_wheel_speeds_mps=obs.est_wheel_speeds_mps[one],
+        target_xy=obs.target_xy[one], target_is_goal=obs.target_is_goal[one],
+        waypoint_index=obs.waypoint_index[one], arrived=obs.arrived[one],
+        running=obs.running[one], ranges_m=obs.ranges_m[one], prev_mode=obs.prev_mode[one],
+        obstacles=ObstacleEstimates(centre_xy=o.centre_xy[one], radius_m=o.radius_m[one],
+                                    velocity_xy=o.velocity_xy[one], valid=o.valid[one]))
+
+
 @pytest.mark.parametrize("seed", range(3))
 def test_vectorised_dwa_equals_the_loop(seed: int) -> None:
     rng = np.random.default_rng(seed)
@@ -105,6 +119,42 @@ def test_vectorised_dwa_equals_the_loop(seed: int) -> None:
     fast = dwa_policy(ROBOT, params, samples_per_wheel=5, n_points=6)(obs).wheel_speeds_mps
     slow = _loop_dwa(ROBOT, params, obs, 5, 6)
     np.testing.assert_allclose(fast, slow, atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_per_episode_weights_equal_the_loop_and_each_set_alone(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    codec = DwaCodec()
+    X = rng.random((4, len(codec.names)))  # (B, D): one weight set per episode
+    weights = codec.decode(X)
+    assert weights.batch == 4
+    obs = _observation(rng)
+    fast = dwa_policy(ROBOT, weights, samples_per_wheel=5, n_points=6)(obs).wheel_speeds_mps
+    for b in range(4):
+        alone = dwa_policy(ROBOT, codec.decode(X[b]), samples_per_wheel=5, n_points=6)
+        np.testing.assert_allclose(fast[b], alone(_episode(obs, b)).wheel_speeds_mps[0],
+                                   atol=1e-12)
+        slow = _loop_dwa(ROBOT, codec.decode(X[b]), _episode(obs, b), 5, 6)
+        np.testing.assert_allclose(fast[b], slow[0], atol=1e-12)
+
+
+def test_per_episode_weights_repeat_and_are_validated(tmp_path: Path) -> None:
+    codec = DwaCodec()
+    X = np.stack([np.zeros(len(codec.names)), np.ones(len(codec.names))])
+    repeated = codec.decode(X).take(np.repeat(np.arange(2), 3))  # 2 sets x 3 scenarios
+    np.testing.assert_array_equal(repeated.horizon_s, [0.5, 0.5, 0.5, 4.0, 4.0, 4.0])
+    assert DwaParams().take(np.arange(2)).batch == 2
+    assert DwaParams().batch is None
+    assert codec.decode(X[1]) == DwaParams(**{n: getattr(codec.decode(X), n)[1]
+                                              for n in codec.names})
+    with pytest.raises(ValueError, match="disagree"):
+        DwaParams(horizon_s=np.ones(2), heading_weight=np.ones(3))
+    with pytest.raises(ValueError, match=r"dwa.horizon_s"):
+        DwaParams(horizon_s=np.array([1.0, 9.0]))
+    with pytest.raises(ValueError, match="weights for 2 episodes"):
+        dwa_policy(ROBOT, codec.decode(X))(_observation(np.random.default_rng(0)))
+    with pytest.raises(ValueError, match="one weight set"):
+        save_dwa_weights(tmp_path / "dwa.json", codec.decode(X))
 
 
 def _corridor_world(obstacle_xy: tuple[float, float]):
