@@ -23,13 +23,14 @@ from typing import Any
 import numpy as np
 
 from fuzzynav.baselines import DwaCodec, DwaParams, dwa_policy, save_dwa_weights
-from fuzzynav.robot import RobotParams
 from fuzzynav.sim.noise import ScenarioNoise
-from fuzzynav.sim.rollout import RolloutConfig, rollout
+from fuzzynav.sim.rollout import RolloutConfig, RolloutResult, rollout
+from fuzzynav.sim.world import World, tile_world
 from tuning.config import TuneConfig
 from tuning.objective import BatchObjective, rollout_config
 
-__all__ = ["DwaEpisodes", "TUNABLE", "build_baseline_objective", "tune_baseline"]
+__all__ = ["DwaEpisodes", "TUNABLE", "benchmark_baseline", "build_baseline_objective",
+           "tune_baseline"]
 
 HELP = "Tune a baseline's weights like a controller."
 
@@ -40,29 +41,36 @@ TUNABLE = ("dwa",)  # baselines with a weights codec
 class DwaEpisodes:
     """Picklable ``(X (p, D), seeds (s,), kinds (s,)) -> {metric: (p, s)}`` for DWA weights.
 
-    Each candidate drives every scenario in one batch; scenario ``j``'s world and noise come
-    from ``seeds[j]`` alone (the episode-function contract of ``tuning.parallel``).
+    Like ``tuning.simulation.SimulationEpisodes``: every candidate drives every scenario in ONE
+    rollout of ``p * s`` episodes, candidate index outer (``tile_world``), each candidate's
+    weights repeated over its scenarios; scenario ``j``'s world and noise come from ``seeds[j]``
+    alone (``ScenarioNoise``), so episode ``(i, j)`` depends only on ``X[i]``, ``seeds[j]`` and
+    ``kinds[j]`` (the episode-function contract of ``tuning.parallel``).
     """
 
     generators: tuple[tuple[str, Any], ...]  # (registered scenario name, its Params)
     rollout_config: RolloutConfig  # robot, lidar, perception, time limit, noise
 
-    def __call__(self, X: np.ndarray, seeds: np.ndarray,
-                 kinds: np.ndarray | None = None) -> dict[str, np.ndarray]:
-        from tuning.simulation import episode_metrics, scenario_batch
+    def run(self, X: np.ndarray, seeds: np.ndarray, kinds: np.ndarray | None = None,
+            record: bool = False) -> tuple[World, RolloutResult]:
+        """The rollout of every candidate on every scenario, candidate index outer."""
+        from tuning.simulation import scenario_batch
 
         X = np.atleast_2d(np.asarray(X, dtype=float))
         seeds = np.asarray(seeds, dtype=np.uint64)
-        world = scenario_batch(self.generators, seeds, kinds)
-        codec = DwaCodec()
-        robot: RobotParams = self.rollout_config.robot
-        parts: dict[str, list[np.ndarray]] = {}
-        for x in X:
-            policy = dwa_policy(robot, codec.decode(x))
-            result = rollout(world, policy, self.rollout_config, ScenarioNoise(seeds, 1))
-            for key, value in episode_metrics(result).items():
-                parts.setdefault(key, []).append(value)
-        return {key: np.stack(value) for key, value in parts.items()}
+        world = tile_world(scenario_batch(self.generators, seeds, kinds), len(X))
+        weights = DwaCodec().decode(X).take(np.repeat(np.arange(len(X)), len(seeds)))  # (P S,)
+        policy = dwa_policy(self.rollout_config.robot, weights)
+        config = dataclasses.replace(self.rollout_config, record=record)
+        return world, rollout(world, policy, config, ScenarioNoise(seeds, len(X)))
+
+    def __call__(self, X: np.ndarray, seeds: np.ndarray,
+                 kinds: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        from tuning.simulation import episode_metrics
+
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        metrics = episode_metrics(self.run(X, seeds, kinds)[1])
+        return {k: v.reshape(len(X), len(seeds)) for k, v in metrics.items()}
 
 
 def build_baseline_objective(config: TuneConfig, name: str = "dwa") -> BatchObjective:
@@ -80,6 +88,22 @@ def build_baseline_objective(config: TuneConfig, name: str = "dwa") -> BatchObje
 
     return BatchObjective(episodes=episodes, names=codec.names, x0=codec.encode(DwaParams()),
                           config=config, exporter=export)
+
+
+def benchmark_baseline(config: TuneConfig, name: str = "dwa", n_jobs: int | None = None,
+                       repeats: int = 1) -> dict[str, float]:
+    """Wall time [s] of one training generation (population x train scenarios, around each
+    warm start) for the baseline and for the fuzzy controller, measured one after the other
+    in this run with ``n_jobs`` processes (default: the config's); best of ``repeats`` after a
+    warm-up (``BatchObjective.benchmark``)."""
+    from tuning.objective import build_objective
+
+    jobs = config.n_jobs if n_jobs is None else n_jobs
+    times = {}
+    for label, objective in ((name, build_baseline_objective(config, name)),
+                             ("controller", build_objective(config))):
+        times[label] = objective.benchmark((jobs,), repeats=repeats)[jobs]
+    return times
 
 
 def _baseline_config(config: TuneConfig, name: str) -> TuneConfig:
@@ -163,6 +187,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "at the controller's budget)")
     parser.add_argument("--population", type=int, metavar="N", help="override search.population")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--benchmark", action="store_true",
+                        help="only time one generation of the baseline beside one of the fuzzy "
+                             "controller (same population, scenarios and processes), then exit")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -185,6 +212,14 @@ def run(args: argparse.Namespace) -> int:
     except (ConfigError, OSError) as err:
         print(f"fuzzynav tune-baseline: {err}", file=sys.stderr)
         return 2
+    if args.benchmark:
+        times = benchmark_baseline(config, args.baseline)
+        ratio = times[args.baseline] / times["controller"]
+        size = f"{config.search.population} candidates x {config.scenarios.train.count} scenarios"
+        print(f"one generation ({size}, {config.n_jobs} process(es)): "
+              f"{args.baseline} {times[args.baseline]:.2f} s, fuzzy controller "
+              f"{times['controller']:.2f} s; ratio {ratio:.2f}x")
+        return 0
     path = tune_baseline(config, args.baseline,
                          progress=False if args.no_progress else None)
     print(f"{args.baseline} weights: {path}", file=sys.stderr)

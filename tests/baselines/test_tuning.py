@@ -48,6 +48,25 @@ def test_episodes_follow_the_contract(tmp_path: Path) -> None:
         np.testing.assert_array_equal(value[0], both[key][1, 1], err_msg=key)
 
 
+def test_batched_population_equals_each_candidate_alone(tmp_path: Path) -> None:
+    path = _config(tmp_path)
+    data = yaml.safe_load(path.read_text())
+    data["scenarios"]["generators"] = [{"type": "paper_a"}, {"type": "warehouse"}]
+    data["simulation"]["max_time_s"] = 8.0  # long enough for the weights to matter
+    path.write_text(yaml.safe_dump(data))
+    objective = build_baseline_objective(load_config(path))
+    episodes: DwaEpisodes = objective.episodes
+    X = np.vstack([objective.x0, np.random.default_rng(0).random((2, len(DwaCodec.names)))])
+    seeds, kinds = np.array([11, 12], dtype=np.uint64), np.array([0, 1])
+    population = episodes(X, seeds, kinds)  # one rollout of 3 x 2 episodes
+    assert len(np.unique(population["smoothness"][:, 0])) == 3  # the candidates differ
+    for i, x in enumerate(X):
+        alone = episodes(x[None], seeds, kinds)  # one rollout of 1 x 2 episodes
+        for key, value in alone.items():
+            np.testing.assert_allclose(population[key][i], value[0], rtol=0, atol=1e-12,
+                                       err_msg=key)
+
+
 def test_tune_baseline_writes_valid_weights_and_resumes(tmp_path: Path) -> None:
     config = _config(tmp_path)
     assert main(["tune-baseline", "dwa", str(config), "--no-progress"]) == 0
