@@ -8,7 +8,11 @@ parameter vector differs: the baseline's named weights in their unit box
 in its own journal, ``<run dir>/<baseline>-journal.log``, so rerunning resumes it and the
 controller's study is never touched. Selection follows ``tuning.export``: the best
 ``search.n_validate`` trials by training cost and the warm start are re-run on the validation
-split and the best there is written to ``<run dir>/<baseline>.json``.
+split and the best there is written to ``<run dir>/<baseline>.json``;
+``<run dir>/<baseline>-report.md`` puts its validation and test metrics beside the defaults'.
+
+Each generation is one batched rollout of population x scenarios (:class:`DwaEpisodes`), split
+over ``n_jobs`` processes by :func:`tuning.parallel.run_batch`, exactly as the controller's.
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ from fuzzynav.sim.noise import ScenarioNoise
 from fuzzynav.sim.rollout import RolloutConfig, RolloutResult, rollout
 from fuzzynav.sim.world import World, tile_world
 from tuning.config import TuneConfig
-from tuning.objective import BatchObjective, rollout_config
+from tuning.objective import BatchObjective, Evaluation, rollout_config
 
 __all__ = ["DwaEpisodes", "TUNABLE", "benchmark_baseline", "build_baseline_objective",
            "tune_baseline"]
@@ -167,7 +171,72 @@ def tune_baseline(config: TuneConfig, name: str = "dwa", progress: bool | None =
     }
     path = run_dir / f"{name}.json"
     save_dwa_weights(path, DwaCodec().decode(X[best]), provenance)
+    pair = np.vstack([X[best], objective.x0])  # (2, D): tuned, defaults
+    rows = {"validation": _split_rows(validation, [best, len(X) - 1]),
+            "test": _split_rows(objective.evaluate(pair, config.scenarios.test.seed, "test"),
+                                [0, 1])}
+    _write_report(run_dir / f"{name}-report.md", config, name, provenance, rows)
     return path
+
+
+# (metric key, label) of the report's table; rates and means over a split's scenarios.
+_REPORT_METRICS = (
+    ("cost", "cost (the tuner's)"),
+    ("success", "success rate"),
+    ("collision", "collision rate"),
+    ("timeout", "timeout rate"),
+    ("path_ratio", "path-length ratio"),
+    ("time_to_goal_s", "time to goal, arrivals [s]"),
+    ("clearance_m", "minimum clearance [m]"),
+    ("smoothness", "mean abs jerk [m/s^3]"),
+)
+
+
+def _split_rows(evaluation: Evaluation, index: list[int]) -> list[dict[str, float | None]]:
+    """The report's metrics of candidates ``index`` (tuned, defaults) of one evaluation."""
+    cost = np.asarray(evaluation.values, dtype=float)
+    cost = cost if cost.ndim == 1 else cost[:, 0]
+    summary = evaluation.summary()
+    arrivals = np.asarray(evaluation.metrics["time_to_goal_s"], dtype=float)
+    out = []
+    for i in index:
+        row = {key: _finite(summary[key][i]) for key, _ in _REPORT_METRICS
+               if key in summary and key != "time_to_goal_s"}
+        row["cost"] = _finite(cost[i])
+        finite = arrivals[i][np.isfinite(arrivals[i])]
+        row["time_to_goal_s"] = float(finite.mean()) if finite.size else None
+        row["episodes"] = float(len(evaluation.seeds))
+        out.append(row)
+    return out
+
+
+def _write_report(path: Path, config: TuneConfig, name: str, provenance: dict[str, Any],
+                  rows: dict[str, list[dict[str, float | None]]]) -> None:
+    """A short Markdown page: the tuned weights' metrics beside the defaults', per split."""
+    def cell(value: float | None) -> str:
+        return "n/a" if value is None else f"{value:.3f}"
+
+    tuned = DwaCodec().decode(np.asarray(provenance["unit_vector"]))
+    lines = [
+        f"# {name}: tuned weights beside the defaults ({config.name})",
+        "",
+        f"Study `{provenance['study']}`: {provenance['complete_trials']} complete trials "
+        f"(budget {provenance['budget']}); selected "
+        + ("the default weights" if provenance["trial"] is None
+           else f"trial {provenance['trial']}")
+        + f" on the validation split. Weights: `{name}.json`.",
+        "",
+    ]
+    for split, (mine, defaults) in rows.items():
+        lines += [f"## {split} ({int(mine['episodes'] or 0)} scenarios)", "",
+                  f"| metric | tuned {name} | default {name} |", "|---|---|---|"]
+        lines += [f"| {label} | {cell(mine.get(key))} | {cell(defaults.get(key))} |"
+                  for key, label in _REPORT_METRICS]
+        lines.append("")
+    lines += ["## weights", "", "| weight | tuned | default |", "|---|---|---|"]
+    lines += [f"| {n} | {getattr(tuned, n):.4g} | {getattr(DwaParams(), n):.4g} |"
+              for n in DwaCodec.names]
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
 
 
 def _finite(value: float) -> float | None:

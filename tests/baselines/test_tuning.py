@@ -76,6 +76,10 @@ def test_tune_baseline_writes_valid_weights_and_resumes(tmp_path: Path) -> None:
     doc = json.loads((run_dir / "dwa.json").read_text(), parse_constant=_no_constant)
     assert doc["provenance"]["complete_trials"] == 5  # warm start + 1 generation of 4
     assert (run_dir / "dwa-journal.log").is_file()
+    report = (run_dir / "dwa-report.md").read_text()
+    for heading in ("## validation (2 scenarios)", "## test (2 scenarios)", "| success rate |",
+                    "| collision rate |", "| path-length ratio |", "| horizon_s |"):
+        assert heading in report, heading
     assert not (run_dir / "journal.log").exists()  # the controller's study is not touched
     assert main(["tune-baseline", "dwa", str(config), "--no-progress"]) == 0
     doc = json.loads((run_dir / "dwa.json").read_text())
