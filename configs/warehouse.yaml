@@ -9,7 +9,7 @@ scenarios:
       n_people: 2
       n_forklifts: 1
       n_pallets: 2
-  train: {count: 16, seed: 0, resample: true}    # fresh scenarios each generation, shared by all
+  train: {count: 24, seed: 0, resample: true}    # fresh scenarios each generation, shared by all
   validation: {count: 64, seed: 1000000}         # selects the exported controller
   test: {count: 200, seed: 2000000}              # reported only
 controller:
@@ -21,7 +21,8 @@ cost:
   smoothness: 0.0              # weight of the mean |jerk|; 0 leaves it out
 search:
   sampler: {type: cmaes, sigma0: 0.15}
-  generations: 25
-  population: 16
+  generations: 60
+  population: 20
+  n_validate: 10               # best trials by training cost re-run on validation
   seed: 0
 n_jobs: 2
