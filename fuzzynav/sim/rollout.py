@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -60,7 +60,7 @@ from fuzzynav.sim.metrics import (
 from fuzzynav.sim.noise import ScenarioNoise
 from fuzzynav.sim.obstacles import ObstacleState, obstacle_state
 from fuzzynav.sim.perception import PerceptionParams, TrackState, perceive
-from fuzzynav.sim.world import World
+from fuzzynav.sim.world import Obstacles, World
 
 __all__ = [
     "MODE_ARRIVED",
@@ -157,6 +157,7 @@ class SimState:
     waypoint_index: np.ndarray  # (B,) int
     mode: np.ndarray  # (B,) int8, mode of the last period
     obstacles: ObstacleState  # true obstacles at t
+    appear_delay_s: np.ndarray  # (B, K) how long each obstacle's appearance was held back [s]
     end_reason: np.ndarray  # (B,) int8, END_*
     end_time_s: np.ndarray  # (B,) [s], nan while running
     metrics: MetricsState
@@ -207,6 +208,7 @@ def init_state(config: RolloutConfig, world: World) -> SimState:
         waypoint_index=np.zeros(b, dtype=np.int64),
         mode=np.full(b, MODE_TFLC, np.int8),
         obstacles=obstacles,
+        appear_delay_s=np.zeros(world.obstacles.valid.shape),
         end_reason=end.astype(np.int8),
         end_time_s=np.where(end != END_RUNNING, 0.0, np.nan),
         metrics=metrics,
@@ -257,7 +259,17 @@ def step(config: RolloutConfig, world: World, state: SimState, policy: Policy,
     est_wheels = dticks * robot.metres_per_tick / dt
 
     t_next = (state.k + 1) * dt
-    obs_next = obstacle_state(world.obstacles, t_next, config.backend)  # 7.
+    # 7. An obstacle does not appear on top of the robot (nobody drops a pallet onto it): its
+    # appearance waits, a period at a time, until the robot is clear of it.
+    delay = state.appear_delay_s
+    obs_next = obstacle_state(_delayed(world.obstacles, delay), t_next, config.backend)
+    appearing = obs_next.active & ~state.obstacles.active  # (B, K)
+    if appearing.any():
+        reach = np.hypot(*(obs_next.centre_xy - pose[:, None, :2]).transpose(2, 0, 1))
+        blocked = appearing & (reach <= obs_next.radius_m + robot.radius_m)
+        if blocked.any():
+            delay = delay + np.where(blocked, dt, 0.0)
+            obs_next = replace(obs_next, active=obs_next.active & ~blocked)
     gap = clearance(world, obs_next, pose[:, :2], robot.radius_m, config.backend)
     moved = np.hypot(pose[:, 0] - state.pose[:, 0], pose[:, 1] - state.pose[:, 1])
     v = 0.5 * (ground[:, 0] + ground[:, 1]) / dt  # true forward speed [m/s]
@@ -276,10 +288,18 @@ def step(config: RolloutConfig, world: World, state: SimState, policy: Policy,
     new = SimState(
         k=state.k + 1, pose=pose, wheel_speeds_mps=wheels, encoders=encoders, est_pose=est_pose,
         est_wheel_speeds_mps=est_wheels, tracks=tracks, waypoint_index=index, mode=mode,
-        obstacles=obs_next, end_reason=end.astype(np.int8), end_time_s=end_time,
+        obstacles=obs_next, appear_delay_s=delay, end_reason=end.astype(np.int8),
+        end_time_s=end_time,
         metrics=metrics,
     )
     return new, obs, action
+
+
+def _delayed(obstacles: Obstacles, delay_s: np.ndarray) -> Obstacles:
+    """The obstacles with their appearance put off by ``delay_s`` (B, K) [s]."""
+    if not delay_s.any():
+        return obstacles
+    return replace(obstacles, t_appear_s=obstacles.t_appear_s + delay_s)
 
 
 def _oracle_obstacles(true: ObstacleState, tracks: TrackState) -> ObstacleEstimates:

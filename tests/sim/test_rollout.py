@@ -113,3 +113,23 @@ def test_timeout():
     m = rollout(stack_worlds([_world(1)]), go_to_target_policy(0.5), config, rng=0).metrics
     assert m.timeout[0] and not m.arrived[0]
     np.testing.assert_allclose(m.end_time_s[0], 2.0)
+
+
+def test_an_obstacle_does_not_appear_on_top_of_the_robot():
+    """A pallet due to appear where the robot stands waits until the robot has moved on."""
+    from fuzzynav.sim.policies import go_to_target_policy
+    from fuzzynav.sim.rollout import RolloutConfig, rollout
+    from fuzzynav.sim.scenarios import ObstacleSpec, episode
+
+    # The robot drives along y = 0; the pallet is due at t = 1 s right where it then is.
+    pallet = ObstacleSpec((0.5, 0.0), 0.3, t_appear_s=1.0)
+    world = episode(np.zeros((0, 4)), [pallet], (0.0, 0.0, 0.0), [(6.0, 0.0)],
+                    (-2.0, -3.0, 8.0, 3.0))
+    config = RolloutConfig(max_time_s=4.0, record=True, sensor_noise=False)
+    result = rollout(world, go_to_target_policy(speed_mps=0.5), config, rng=0)
+    assert not result.metrics.collided[0]
+    active = result.trajectory.obstacle_active[0, :, 0]
+    first = int(np.argmax(active))
+    assert active.any() and first * 0.1 > 1.0  # it did appear, later than due
+    gap = np.hypot(*(result.trajectory.pose[0, first, :2] - np.array([0.5, 0.0])))
+    assert gap > 0.3 + 0.2  # clear of the robot when it appeared
