@@ -201,7 +201,7 @@ def dwa_policy(robot: RobotParams, params: DwaParams | None = None,
     t = w["horizon_s"] * np.arange(1, n_points + 1) / n_points  # (B, T) or (1, T) [s]
     t_before = np.concatenate([np.zeros_like(t[:, :1]), t[:, :-1]], axis=1)  # the point
     # before each one, (B, T) or (1, T) [s]
-    contact_m = robot.radius_m + w["safety_margin_m"][:, :, None, None]  # (B|1, 1, 1, 1) [m]
+    contact_m = robot.radius_m + w["safety_margin_m"]  # (B, 1) or (1, 1) [m]
     # Braking starts late by two periods: the speed estimate is one period old and the
     # command acts over the next one [s].
     reaction_s = 2.0 * robot.control_period_s
@@ -219,13 +219,24 @@ def dwa_policy(robot: RobotParams, params: DwaParams | None = None,
         arc = arc_points(obs.est_pose, v, omega, t)  # (B, N, T, 3)
 
         o = obs.obstacles
-        # (B, T, K, 2) predicted obstacle centres [m]
-        centre = o.centre_xy[:, None, :, :] + o.velocity_xy[:, None, :, :] * t[:, :, None, None]
-        d = arc[:, :, :, None, :2] - centre[:, None]  # (B, N, T, K, 2)
-        gap = np.hypot(d[..., 0], d[..., 1]) - o.radius_m[:, None, None, :] - contact_m
-        gap = np.where(o.valid[:, None, None, :], gap, np.inf).min(axis=-1,
-                                                                  initial=np.inf)  # (B, N, T)
-        hit = gap <= 0.0
+        # Contact with slot k: the distance from the arc point to the slot's predicted centre
+        # (moved on with its estimated velocity) within its radius plus the contact radius,
+        # compared squared (no square root); an empty slot never touches. One (B, N, T) pass
+        # per slot costs less than a (B, N, T, K) grid reduced over its short last axis.
+        reach = o.radius_m + contact_m  # (B, K) [m]
+        reach_sq = np.where(o.valid, reach * reach, -1.0)  # (B, K) [m^2]
+        ax, ay = np.ascontiguousarray(arc[..., 0]), np.ascontiguousarray(arc[..., 1])  # (B, N, T)
+        hit = np.zeros(ax.shape, dtype=bool)  # (B, N, T)
+        dx, dy = np.empty(ax.shape), np.empty(ax.shape)  # [m], then [m^2]
+        for k in np.flatnonzero(o.valid.any(axis=0)):
+            cx = (o.centre_xy[:, k, 0:1] + o.velocity_xy[:, k, 0:1] * t)[:, None]  # (B, 1, T)
+            cy = (o.centre_xy[:, k, 1:2] + o.velocity_xy[:, k, 1:2] * t)[:, None]  # [m]
+            np.subtract(ax, cx, out=dx)
+            np.subtract(ay, cy, out=dy)
+            dx *= dx
+            dy *= dy
+            dx += dy
+            hit |= dx <= reach_sq[:, k, None, None]
         first = np.argmax(hit, axis=-1)  # (B, N) index of the first contact point
         # dist(v, omega): travel along the arc up to the last point before contact [m].
         t_free = np.take_along_axis(t_before, first, axis=1)  # (B, N) [s]
