@@ -167,6 +167,12 @@ def arc_points(pose: np.ndarray, v_mps: np.ndarray, omega_radps: np.ndarray,
     """Poses (B, N, T, 3) after following (v, omega) (B, N) from ``pose`` (B, 3) for times
     ``t_s`` (T,), or per episode (B, T): the exact arc, written with the chord so that
     omega -> 0 is a straight line."""
+    return np.stack(_arc(pose, v_mps, omega_radps, t_s), axis=-1)
+
+
+def _arc(pose: np.ndarray, v_mps: np.ndarray, omega_radps: np.ndarray,
+         t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`arc_points` as x [m], y [m], theta [rad], each (B, N, T) and contiguous."""
     t_s = np.asarray(t_s)
     t_s = t_s[:, None, :] if t_s.ndim == 2 else t_s  # (B, 1, T) or (T,) [s]
     phi = omega_radps[..., None] * t_s  # (B, N, T) [rad]
@@ -174,7 +180,7 @@ def arc_points(pose: np.ndarray, v_mps: np.ndarray, omega_radps: np.ndarray,
     mid = pose[:, None, None, 2] + 0.5 * phi  # heading of the chord [rad]
     x = pose[:, None, None, 0] + chord * np.cos(mid)
     y = pose[:, None, None, 1] + chord * np.sin(mid)
-    return np.stack([x, y, pose[:, None, None, 2] + phi], axis=-1)
+    return x, y, pose[:, None, None, 2] + phi
 
 
 def dwa_policy(robot: RobotParams, params: DwaParams | None = None,
@@ -216,7 +222,7 @@ def dwa_policy(robot: RobotParams, params: DwaParams | None = None,
         right = lo[:, 1:] + (hi[:, 1:] - lo[:, 1:]) * u_right  # (B, N) [m/s]
         v = 0.5 * (left + right)  # (B, N) [m/s]
         omega = (right - left) / track  # (B, N) [rad/s]
-        arc = arc_points(obs.est_pose, v, omega, t)  # (B, N, T, 3)
+        ax, ay, a_theta = _arc(obs.est_pose, v, omega, t)  # arc points, each (B, N, T)
 
         o = obs.obstacles
         # Contact with slot k: the distance from the arc point to the slot's predicted centre
@@ -225,7 +231,6 @@ def dwa_policy(robot: RobotParams, params: DwaParams | None = None,
         # per slot costs less than a (B, N, T, K) grid reduced over its short last axis.
         reach = o.radius_m + contact_m  # (B, K) [m]
         reach_sq = np.where(o.valid, reach * reach, -1.0)  # (B, K) [m^2]
-        ax, ay = np.ascontiguousarray(arc[..., 0]), np.ascontiguousarray(arc[..., 1])  # (B, N, T)
         hit = np.zeros(ax.shape, dtype=bool)  # (B, N, T)
         dx, dy = np.empty(ax.shape), np.empty(ax.shape)  # [m], then [m^2]
         for k in np.flatnonzero(o.valid.any(axis=0)):
@@ -245,9 +250,9 @@ def dwa_policy(robot: RobotParams, params: DwaParams | None = None,
         admissible = np.abs(v) <= np.sqrt(2.0 * amax * brake)  # Fox et al., Eq. (12)
 
         target = obs.target_xy[:, None, :]  # (B, 1, 2)
-        end = arc[:, :, -1]  # (B, N, 3)
-        to_target = target - end[..., :2]
-        bearing = np.arctan2(to_target[..., 1], to_target[..., 0]) - end[..., 2]
+        end = np.stack([ax[..., -1], ay[..., -1]], axis=-1)  # (B, N, 2) the arc's end [m]
+        to_target = target - end
+        bearing = np.arctan2(to_target[..., 1], to_target[..., 0]) - a_theta[..., -1]
         bearing = (bearing + np.pi) % (2.0 * np.pi) - np.pi  # (B, N) [rad]
         heading = 1.0 - np.abs(bearing) / np.pi
         cap = w["clearance_cap_m"]  # (B|1, 1) [m]
