@@ -84,3 +84,11 @@ def test_tune_baseline_writes_valid_weights_and_resumes(tmp_path: Path) -> None:
     assert main(["tune-baseline", "dwa", str(config), "--no-progress"]) == 0
     doc = json.loads((run_dir / "dwa.json").read_text())
     assert doc["provenance"]["complete_trials"] == 5  # resumed a finished study: no new trials
+
+
+def test_benchmark_times_a_generation_beside_the_controllers(tmp_path: Path, capsys) -> None:
+    assert main(["tune-baseline", "dwa", str(_config(tmp_path)), "--benchmark"]) == 0
+    out = capsys.readouterr().out
+    assert "one generation (4 candidates x 2 scenarios, 1 process(es)): dwa " in out
+    assert "fuzzy controller" in out
+    assert not (tmp_path / "results" / "tiny" / "dwa-journal.log").exists()
