@@ -37,6 +37,7 @@ FORMAT = "fuzzynav-controller"
 VERSION = 1
 _POINTS_OF_KIND = {"triangle": 3, "trapezoid": 4, "left_shoulder": 2, "right_shoulder": 2}
 _TOL = 1e-9  # slack of the numerical invariant checks [m/s]
+_MAY_BE_ZERO = ("pass_bias_rad", "swept_fraction")  # navigation fields that may be 0
 
 
 class ControllerFileError(ValueError):
@@ -54,6 +55,7 @@ class NavigationParams:
     pass_bias_rad: float = 0.0873  # P_o is read this far to the left (keep right) [rad]
     obstacle_speed_max_mps: float = 0.3  # V_omax, Eq. (12) [m/s]
     obstacle_radius_m: float = 0.8  # R_o, Eq. (10): zones assume obstacles at least this big [m]
+    swept_fraction: float = 0.0  # kappa: the zones' second disc is R2 + kappa R1 (0: paper) [-]
 
 
 @dataclass(frozen=True)
@@ -81,6 +83,7 @@ class ControllerFile:
             obstacle_speed_max_mps=nav.obstacle_speed_max_mps,
             robot_radius_m=self.robot.radius_m,
             obstacle_radius_m=np.asarray(nav.obstacle_radius_m),
+            swept_fraction=np.asarray(nav.swept_fraction),
         )
 
     @staticmethod
@@ -106,6 +109,7 @@ class ControllerFile:
                 "horizon_s": float(params.horizon_s),
                 "pass_bias_rad": float(params.pass_bias_rad),
                 "obstacle_radius_m": float(params.obstacle_radius_m),
+                "swept_fraction": float(params.swept_fraction),
                 "obstacle_speed_max_mps": limits.obstacle_speed_max_mps,
             }
         )
@@ -266,16 +270,11 @@ def from_document(doc: Any) -> ControllerFile:
     lidar = _dataclass_from(LidarParams, doc["lidar"], "lidar")
     navigation = _dataclass_from(NavigationParams, doc["navigation"], "navigation")
     for f in fields(NavigationParams):
-        low_ok = (
-            getattr(navigation, f.name) >= 0
-            if f.name == "pass_bias_rad"
-            else getattr(navigation, f.name) > 0
-        )
-        _expect(
-            low_ok,
-            f"navigation.{f.name}",
-            "must be >= 0" if f.name == "pass_bias_rad" else "must be > 0",
-        )
+        value = getattr(navigation, f.name)
+        if f.name in _MAY_BE_ZERO:
+            _expect(value >= 0, f"navigation.{f.name}", "must be >= 0")
+        else:
+            _expect(value > 0, f"navigation.{f.name}", "must be > 0")
     perception = doc.get("perception", {})
     _expect(isinstance(perception, dict), "perception", "must be an object")
     symmetric = doc.get("symmetric", True)

@@ -52,6 +52,7 @@ class ControllerLimits:
     horizon_range_s: tuple[float, float] = (0.5, 4.0)  # collision prediction time dt [s]
     pass_bias_range_rad: tuple[float, float] = (0.0, 0.35)  # keep-right bias of P_o [rad]
     obstacle_radius_range_m: tuple[float, float] = (0.1, 1.0)  # R_o, Eq. (10) [m]
+    swept_fraction_range: tuple[float, float] = (0.0, 1.0)  # kappa of the second disc [-]
 
     def __post_init__(self) -> None:
         for name in (
@@ -70,6 +71,11 @@ class ControllerLimits:
             lo, hi = getattr(self, name)
             if not 0 < lo <= hi:
                 raise ValueError(f"limits.{name} must be (low, high) with 0 < low <= high")
+        lo, hi = self.swept_fraction_range
+        if not 0 <= lo <= hi <= 1:
+            raise ValueError(
+                "limits.swept_fraction_range must be (low, high), 0 <= low <= high <= 1"
+            )
         lo, hi = self.pass_bias_range_rad
         if not 0 <= lo <= hi < np.pi / 2:
             raise ValueError(
@@ -104,6 +110,7 @@ class ControllerParams:
     horizon_s: np.ndarray  # (P?,) collision prediction time dt [s]
     pass_bias_rad: np.ndarray  # (P?,) an obstacle dead ahead is avoided as if this far left [rad]
     obstacle_radius_m: np.ndarray  # (P?,) R_o of Eq. (10): the least radius zones assume [m]
+    swept_fraction: np.ndarray  # (P?,) the second disc grows by this times R1 (0: the paper's) [-]
 
     @property
     def batch_shape(self) -> tuple[int, ...]:
@@ -329,6 +336,7 @@ class ParamCodec:
             _box_block(
                 "obstacle_radius_m", ["zone.obstacle_radius_m"], (), *lim.obstacle_radius_range_m
             ),
+            _box_block("swept_fraction", ["zone.swept_fraction"], (), *lim.swept_fraction_range),
         ]
         self._blocks = blocks
         self.names: tuple[str, ...] = tuple(n for b in blocks for n in b.names)

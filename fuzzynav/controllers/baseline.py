@@ -66,4 +66,5 @@ def paper_baseline() -> ControllerParams:
         # (a mirror-symmetric rule table alone would drive straight at it).
         pass_bias_rad=np.array(np.radians(5.0)),
         obstacle_radius_m=np.array(0.8),  # the paper's R_o [m]
+        swept_fraction=np.array(0.0),  # the paper's zones: R2 = V dt alone
     )

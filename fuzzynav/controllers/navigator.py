@@ -62,6 +62,7 @@ class FuzzyNavigator:
     obstacle_speed_max_mps: float = 0.3  # V_omax, Eq. (12) [m/s]
     robot_radius_m: float = 0.2  # R_p [m]
     obstacle_radius_m: np.ndarray = 0.8  # (B?,) R_o, Eq. (10): zones assume at least this [m]
+    swept_fraction: np.ndarray = 0.0  # (B?,) kappa: the second disc is R2 + kappa R1 [-]
 
     @staticmethod
     def from_params(
@@ -79,6 +80,7 @@ class FuzzyNavigator:
             obstacle_speed_max_mps=limits.obstacle_speed_max_mps,
             robot_radius_m=robot_radius_m,
             obstacle_radius_m=np.asarray(params.obstacle_radius_m, dtype=float),
+            swept_fraction=np.asarray(params.swept_fraction, dtype=float),
         )
 
     def step(
@@ -109,10 +111,13 @@ class FuzzyNavigator:
         heading = pose[:, None, 2]  # (B, 1)
         robot_speed = np.maximum(speed_mps, 0.0)[:, None]
         r1, x, r2 = zone_radii(radius, self.robot_radius_m, gamma, robot_speed, horizon, v_omax)
+        kappa = np.asarray(self.swept_fraction, dtype=float)
+        grow = (kappa[:, None] if kappa.ndim else kappa) * r1  # (B, K) carried-forward disc
+        r2 = r2 + grow
         safe = obstacles.valid & hull_contains(
             obstacles.centre_xy, pose[:, None, :2], heading, r1, x, r2
         )  # Eqs. (10)-(12)
-        r2_avoid = np.minimum(obstacle_speed, v_omax) * horizon  # Eq. (14)
+        r2_avoid = np.minimum(obstacle_speed, v_omax) * horizon + grow  # Eq. (14)
         avoid = safe & hull_contains(
             obstacles.centre_xy, pose[:, None, :2], heading, r1, x, r2_avoid
         )

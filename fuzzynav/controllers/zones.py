@@ -6,6 +6,12 @@ ahead along the robot's heading (Eq. 11). The safe zone takes ``R2 = V_omax dt``
 avoiding zone ``R2' = V_o dt`` (Eq. 14). An obstacle is in a zone when its centre is (``R1``
 already contains the obstacle's radius).
 
+The navigator can grow the second disc by ``kappa R1`` (``swept_fraction``; 0, the paper's zone,
+in the baseline). With the paper's radii a static obstacle's avoiding zone (``R2' = 0``) narrows
+to the single point X ahead, so an obstacle a little off the robot's line is only caught when it
+is near; ``kappa = 1`` carries the whole robot-plus-obstacle disc forward to the predicted
+position and makes the zone the region the robot sweeps in ``dt``. The tuner chooses.
+
 The hull of two discs is the union of the discs interpolated between them,
 ``disc(c1 + s (c2 - c1), r1 + s (r2 - r1))`` for ``s`` in [0, 1]; the point test minimises that
 convex distance in closed form.

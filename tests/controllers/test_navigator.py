@@ -176,3 +176,27 @@ def test_batched_params_equal_running_each_row_alone() -> None:
             np.testing.assert_array_equal(out.in_safe_zone[i], one.in_safe_zone[0])
             np.testing.assert_array_equal(out.in_avoiding_zone[i], one.in_avoiding_zone[0])
     assert {MODE_TFLC, MODE_OAFLC, MODE_ARRIVED} <= seen  # every branch was exercised
+
+
+def test_swept_fraction_catches_an_obstacle_off_the_line_earlier():
+    """kappa = 0 (the paper's zone) narrows to the predicted point for a static obstacle;
+    kappa = 1 carries the R1 disc forward and catches an obstacle just off the robot's line."""
+    import dataclasses
+
+    from fuzzynav.controllers import ObstacleEstimates, paper_baseline
+    from fuzzynav.params import ControllerLimits
+
+    obstacle = ObstacleEstimates(
+        centre_xy=np.array([[[1.9, 0.6]]]),
+        radius_m=np.array([[0.3]]),
+        velocity_xy=np.zeros((1, 1, 2)),
+        valid=np.array([[True]]),
+    )
+    args = (np.zeros((1, 3)), np.array([0.5]), np.array([[5.0, 0.0]]), np.array([False]), obstacle)
+    modes = []
+    for kappa in (0.0, 1.0):
+        params = dataclasses.replace(paper_baseline(), swept_fraction=np.array(kappa))
+        nav = FuzzyNavigator.from_params(params, ControllerLimits())
+        out = nav.step(*args)
+        modes.append(int(out.mode[0]))
+    assert modes == [MODE_TFLC, MODE_OAFLC]
