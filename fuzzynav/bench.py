@@ -1,7 +1,7 @@
 """``fuzzynav bench``: how fast the framework is, measured side by side in one run.
 
 1. the TFLC rule base on one core, beside scikit-fuzzy on the same system
-   (``fuzzynav.fis.bench.bench_fis``);
+   (``fuzzynav.fis_bench.bench_fis``);
 2. closed-loop robot-steps/s at the best batch size, 400 beams, 10 moving obstacles among the
    warehouse's walls, beside the per-episode loop reference, with the fuzzy navigator as the
    policy, for each simulator backend (``fuzzynav.sim.bench.bench_closed_loop``);
@@ -76,7 +76,7 @@ def _paper_file():
 
 
 def _fis(s: BenchSizes) -> dict[str, Any]:
-    from fuzzynav.fis.bench import bench_fis
+    from fuzzynav.fis_bench import bench_fis
 
     return bench_fis(n=s.fis_n, repeats=s.fis_repeats, n_skfuzzy=s.skfuzzy_n, n_loop=s.loop_n,
                      verbose=False)

@@ -15,7 +15,7 @@ import argparse  # noqa: E402
 import json  # noqa: E402
 import sys  # noqa: E402
 
-from fuzzynav.fis.bench import bench_fis, format_bench  # noqa: E402
+from fuzzynav.fis_bench import bench_fis, format_bench  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:

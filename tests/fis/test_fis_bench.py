@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from fuzzynav.fis.bench import bench_fis, format_bench
+from fuzzynav.fis_bench import bench_fis, format_bench
 
 
 @pytest.mark.filterwarnings("ignore:Passing more than 2 positional arguments")

@@ -58,7 +58,7 @@ def test_nearest_output_label_rounds_to_the_evenly_spaced_singletons() -> None:
 def test_the_core_does_not_import_matplotlib() -> None:
     """The engine, the controllers and the codec load without matplotlib."""
     code = (
-        "import sys, fuzzynav.fis, fuzzynav.controllers, fuzzynav.params, fuzzynav.fis.bench;"
+        "import sys, fuzzynav.fis, fuzzynav.controllers, fuzzynav.params, fuzzynav.fis_bench;"
         "print('matplotlib' in sys.modules)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
