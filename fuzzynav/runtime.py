@@ -111,7 +111,8 @@ class Controller:
         angle_increment: float | None = None,
     ) -> np.ndarray:
         """Beam angles [rad] of an n-beam scan: given, from a start and increment, or the file's
-        lidar layout (n beams evenly over a turn starting at -pi, as the simulator casts them)."""
+        lidar layout (n beams evenly over a turn starting straight ahead, as the simulator casts
+        them)."""
         if angles is not None:
             a = np.asarray(angles, dtype=float)
             if a.shape != (n,):
@@ -121,7 +122,7 @@ class Controller:
             if angle_min is None or angle_increment is None:
                 raise ValueError("angle_min and angle_increment go together")
             return angle_min + angle_increment * np.arange(n)
-        return -np.pi + 2.0 * np.pi * np.arange(n) / n
+        return np.arange(n) * (2.0 * np.pi / n)
 
     def step(
         self,

@@ -55,11 +55,11 @@ def test_invalid_returns_are_no_returns(ctrl, tmp_path):
 def test_angles_given_three_ways_agree(ctrl):
     n = 360
     ranges = np.full(n, np.inf)
-    ranges[175:185] = 0.9  # something ahead
+    ranges[:5] = ranges[-5:] = 0.9  # something ahead
     layouts = [
         {},
-        {"angles": -np.pi + 2 * np.pi * np.arange(n) / n},
-        {"angle_min": -np.pi, "angle_increment": 2 * np.pi / n},
+        {"angles": np.arange(n) * (2 * np.pi / n)},
+        {"angle_min": 0.0, "angle_increment": 2 * np.pi / n},
     ]
     commands = []
     for layout in layouts:
@@ -129,3 +129,10 @@ def test_step_before_reset_is_refused(ctrl):
     fresh = Controller(ctrl.file)
     with pytest.raises(RuntimeError, match="reset"):
         fresh.step(np.full(400, np.inf), 0.0, ticks=(0, 0))
+
+
+def test_default_beam_layout_is_the_simulators(ctrl):
+    from fuzzynav.robot import LidarParams
+    from fuzzynav.sim.lidar import beam_angles
+
+    np.testing.assert_array_equal(ctrl.beam_angles(400), beam_angles(LidarParams(n_beams=400)))
