@@ -28,6 +28,7 @@ __all__ = [
     "MODE_STOP",
     "MODE_TFLC",
     "FuzzyNavigator",
+    "NavigatorInputs",
     "NavigatorOutput",
 ]
 
@@ -40,6 +41,18 @@ class NavigatorOutput:
     wheel_speeds_mps: np.ndarray  # (B, 2) left, right [m/s]
     mode: np.ndarray  # (B,) int8, MODE_*
     obstacle: np.ndarray  # (B,) int, the slot OAFLC avoided, -1 under TFLC
+    in_safe_zone: np.ndarray  # (B, K) bool
+    in_avoiding_zone: np.ndarray  # (B, K) bool
+
+
+@dataclass(frozen=True)
+class NavigatorInputs:
+    """What the zones decided and what each controller is fed, before any inference."""
+
+    tflc: np.ndarray  # (B, 2) error angle [rad], distance to the waypoint [m]
+    oaflc: np.ndarray | None  # (B, 3) V_o [m/s], P_o (bias applied), theta_o [rad]; None if idle
+    engaged: np.ndarray  # (B,) bool, OAFLC drives
+    obstacle: np.ndarray  # (B,) int, the slot OAFLC is fed, -1 under TFLC
     in_safe_zone: np.ndarray  # (B, K) bool
     in_avoiding_zone: np.ndarray  # (B, K) bool
 
@@ -83,23 +96,14 @@ class FuzzyNavigator:
             swept_fraction=np.asarray(params.swept_fraction, dtype=float),
         )
 
-    def step(
+    def inputs(
         self,
         pose: np.ndarray,
         speed_mps: np.ndarray,
         target_xy: np.ndarray,
-        arrived: np.ndarray,
         obstacles: ObstacleEstimates,
-    ) -> NavigatorOutput:
-        """Wheel speeds for one control step.
-
-        Args:
-            pose: (B, 3) estimated pose x, y [m], theta [rad].
-            speed_mps: (B,) estimated forward speed V_p [m/s].
-            target_xy: (B, 2) the current waypoint [m].
-            arrived: (B,) bool, the goal is reached.
-            obstacles: K perceived obstacle slots.
-        """
+    ) -> NavigatorInputs:
+        """The zone tests and what each controller would be fed (see :meth:`step`)."""
         gamma = np.asarray(self.gamma_m, dtype=float)
         horizon = np.asarray(self.horizon_s, dtype=float)
         if gamma.ndim:
@@ -125,16 +129,41 @@ class FuzzyNavigator:
 
         clearance = np.hypot(*(obstacles.centre_xy - pose[:, None, :2]).transpose(2, 0, 1)) - radius
         nearest = np.argmin(np.where(avoid, clearance, np.inf), axis=1)  # (B,)
-        rows = np.arange(pose.shape[0])
-        wheels = evaluate(self.tflc, tflc_inputs(pose, target_xy))
+        o_in = None
         if engaged.any():
+            rows = np.arange(pose.shape[0])
             o_in = oaflc_inputs(
                 pose, obstacles.centre_xy[rows, nearest], obstacles.velocity_xy[rows, nearest]
             )
             o_in[:, 1] += self.pass_bias_rad  # keep right of what is dead ahead
-            wheels = np.where(engaged[:, None], evaluate(self.oaflc, o_in), wheels)
+        return NavigatorInputs(
+            tflc_inputs(pose, target_xy), o_in, engaged, np.where(engaged, nearest, -1), safe, avoid
+        )
+
+    def step(
+        self,
+        pose: np.ndarray,
+        speed_mps: np.ndarray,
+        target_xy: np.ndarray,
+        arrived: np.ndarray,
+        obstacles: ObstacleEstimates,
+    ) -> NavigatorOutput:
+        """Wheel speeds for one control step.
+
+        Args:
+            pose: (B, 3) estimated pose x, y [m], theta [rad].
+            speed_mps: (B,) estimated forward speed V_p [m/s].
+            target_xy: (B, 2) the current waypoint [m].
+            arrived: (B,) bool, the goal is reached.
+            obstacles: K perceived obstacle slots.
+        """
+        fed = self.inputs(pose, speed_mps, target_xy, obstacles)
+        engaged = fed.engaged
+        wheels = evaluate(self.tflc, fed.tflc)
+        if fed.oaflc is not None:
+            wheels = np.where(engaged[:, None], evaluate(self.oaflc, fed.oaflc), wheels)
         wheels = np.where(arrived[:, None], 0.0, wheels)
         mode = np.where(arrived, MODE_ARRIVED, np.where(engaged, MODE_OAFLC, MODE_TFLC))
         return NavigatorOutput(
-            wheels, mode.astype(np.int8), np.where(engaged, nearest, -1), safe, avoid
+            wheels, mode.astype(np.int8), fed.obstacle, fed.in_safe_zone, fed.in_avoiding_zone
         )
