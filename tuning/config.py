@@ -188,6 +188,10 @@ class ControllerConfig:
     """The controller the search starts from."""
 
     start: str = "paper"  # "paper" (the paper's baseline) or a path to a controller JSON file
+    # a registered baseline (e.g. dwa) whose wheel speeds the start controller's consequents are
+    # fitted to by constrained least squares before the search; null: no fitting
+    imitate: str | None = None
+    imitate_scenarios: int = spec(8, ge=1)  # scenarios the demonstration drives
 
     def __post_init__(self) -> None:
         if self.start != "paper" and not self.start.endswith(".json"):

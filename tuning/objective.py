@@ -196,18 +196,23 @@ def rollout_config(config: TuneConfig) -> RolloutConfig:
 
 def start_vector(config: TuneConfig) -> np.ndarray:
     """(D,) the encoded start controller: the paper baseline, or a controller file projected
-    onto the feasible set (``tuning.warmstart``)."""
+    onto the feasible set (``tuning.warmstart``); with ``controller.imitate`` its consequents
+    are then fitted to that baseline's driving (``tuning.imitation``)."""
     limits = controller_limits(config)
     codec = ParamCodec(limits)
     if config.controller.start == "paper":
         from tuning.warmstart import project_params
 
-        return codec.encode(project_params(paper_baseline(), limits))
-    from tuning.warmstart import params_from_controller_file
+        start = project_params(paper_baseline(), limits)
+    else:
+        from tuning.warmstart import params_from_controller_file
 
-    return codec.encode(
-        params_from_controller_file(load_controller(config.controller.start), limits)
-    )
+        start = params_from_controller_file(load_controller(config.controller.start), limits)
+    if config.controller.imitate is not None:
+        from tuning.imitation import imitation_start
+
+        start = imitation_start(config, start, limits)
+    return codec.encode(start)
 
 
 @dataclass(frozen=True)
