@@ -118,7 +118,13 @@ class ControllerParams:
 
     def row(self, i: int) -> ControllerParams:
         """Candidate ``i`` of a batch, without the batch axis."""
-        return replace(self, **{f.name: np.asarray(getattr(self, f.name))[i] for f in fields(self)})
+        return self.take(i)
+
+    def take(self, index: int | np.ndarray) -> ControllerParams:
+        """The candidates ``index`` of a batch (an int drops the batch axis)."""
+        return replace(
+            self, **{f.name: np.asarray(getattr(self, f.name))[index] for f in fields(self)}
+        )
 
     def stack(self, n: int) -> ControllerParams:
         """The same controller repeated as a batch of ``n``."""

@@ -10,13 +10,13 @@ does not depend on which other episodes share its batch or its process.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from fuzzynav.controllers.navigator import FuzzyNavigator
-from fuzzynav.params import ControllerLimits, ControllerParams, ParamCodec
+from fuzzynav.params import ControllerLimits, ParamCodec
 from fuzzynav.sim.noise import ScenarioNoise
 from fuzzynav.sim.policies import navigator_policy
 from fuzzynav.sim.rollout import RolloutConfig, RolloutResult, rollout
@@ -64,12 +64,6 @@ def episode_metrics(result: RolloutResult) -> dict[str, np.ndarray]:
     }
 
 
-def _rows(params: ControllerParams, index: np.ndarray) -> ControllerParams:
-    return ControllerParams(
-        **{f.name: np.asarray(getattr(params, f.name))[index] for f in fields(ControllerParams)}
-    )
-
-
 @dataclass(frozen=True)
 class SimulationEpisodes:
     """Picklable ``(X (p, D), seeds (s,), kinds (s,)) -> {metric: (p, s)}`` over the simulator."""
@@ -83,7 +77,7 @@ class SimulationEpisodes:
         params = ParamCodec(self.limits).decode(np.atleast_2d(X))
         rows = np.repeat(np.arange(params.batch_shape[0]), repeats)
         return FuzzyNavigator.from_params(
-            _rows(params, rows), self.limits, self.rollout_config.robot.radius_m
+            params.take(rows), self.limits, self.rollout_config.robot.radius_m
         )
 
     def run(
