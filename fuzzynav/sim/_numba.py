@@ -34,16 +34,6 @@ def _near_zero(x: float, y: float) -> bool:
     return abs(x) < 1e-9 and abs(y) < 1e-9 and math.hypot(x, y) < 1e-9
 
 
-@numba.njit(cache=True, inline="always")
-def _ring(i: int, n: int) -> int:
-    """i % n for i a few turns either side of [0, n), without an integer division."""
-    while i < 0:
-        i += n
-    while i >= n:
-        i -= n
-    return i
-
-
 @numba.njit(cache=True, inline="always", error_model="numpy")
 def _hit_segment(dx, dy, best, lo, hi, ax, ay, ex, ey, num_t):
     """Beams lo..hi-1 against one segment; branch-free so that the loop vectorises."""
@@ -127,120 +117,148 @@ def cast_rays(pose, angles, walls, wall_valid, centre_xy, radius_m, active, even
     return out
 
 
+@numba.njit(cache=True, inline="always")
+def _linked(xi, yi, ri, ai, xj, yj, rj, aj, gap, max_gap, max_dang, break_d, break_f) -> bool:
+    """Step 2 for return i and the previous return j, ``gap`` beams before it."""
+    if gap > max_gap + 1:
+        return False
+    wrapped = ai - aj + math.pi
+    if not 0.0 <= wrapped < 2.0 * math.pi:  # else x % 2 pi is x exactly
+        wrapped = wrapped % (2.0 * math.pi)
+    dang = abs(wrapped - math.pi)
+    if not dang <= max_dang:
+        return False
+    lim = break_d + break_f * min(ri, rj) * dang
+    ex, ey = xi - xj, yi - yj
+    return math.sqrt(ex * ex + ey * ey) <= lim
+
+
 @numba.njit(cache=True, error_model="numpy")
 def _detect(ranges, angles, ca, sa, pose, range_min, range_max, max_gap, break_d, break_f, min_r,
             max_r, extent_m, k_slots, out_c, out_r, out_rho, out_s, out_v):
     batch, n = ranges.shape
     step = 2.0 * math.pi / n
-    ok = np.empty(n, np.bool_)
+    max_dang = (max_gap + 1.5) * step
+    # The returns of one scan, in beam order (a ring): beam index, world point, range, angle.
+    beam = np.empty(n, np.int64)
     px = np.empty(n)
     py = np.empty(n)
-    d0 = np.empty(n)
+    pr = np.empty(n)
+    pa = np.empty(n)
     start = np.empty(n, np.bool_)
-    q_rho = np.empty(n)
-    q_cx = np.empty(n)
-    q_cy = np.empty(n)
-    q_rad = np.empty(n)
-    q_s = np.empty(n, np.bool_)
-    members = np.empty(n, np.int64)
+    # Pieces: nearest return, first and last return, cluster; the K nearest, nearest first
+    # (an insertion into K slots, no sort). Only those K get a circle: the fit does not rank.
+    q_near = np.empty(n, np.int64)
+    q_first = np.empty(n, np.int64)
+    q_last = np.empty(n, np.int64)
+    q_cluster = np.empty(n, np.int64)
+    c_struct = np.empty(n, np.bool_)
+    top_rho = np.empty(k_slots)
+    top_q = np.empty(k_slots, np.int64)
     for b in range(batch):
         x0, y0, th = pose[b, 0], pose[b, 1], pose[b, 2]
         ct, st = math.cos(th), math.sin(th)
-        for i in range(n):  # the body-frame beam directions rotated by the heading: no trig
+        n_ok = 0
+        for i in range(n):  # Steps 1-2: returns, each linked to the previous one
             r = ranges[b, i]
-            ok[i] = math.isfinite(r) and r >= range_min and r < range_max
-            rr = r if ok[i] else 0.0
-            px[i] = x0 + rr * (ca[b, i] * ct - sa[b, i] * st)
-            py[i] = y0 + rr * (sa[b, i] * ct + ca[b, i] * st)
-        first = -1
-        for i in range(n):  # Step 2: links to the nearest valid predecessor
-            linked = False
-            if ok[i]:
-                for s in range(1, max_gap + 2):
-                    j = _ring(i - s, n)
-                    if j == i:
-                        break
-                    if ok[j]:
-                        wrapped = angles[b, i] - angles[b, j] + math.pi
-                        if not 0.0 <= wrapped < 2.0 * math.pi:  # else x % 2 pi is x exactly
-                            wrapped = wrapped % (2.0 * math.pi)
-                        dang = abs(wrapped - math.pi)
-                        if dang <= (max_gap + 1.5) * step:
-                            lim = break_d + break_f * min(ranges[b, i], ranges[b, j]) * dang
-                            ex, ey = px[i] - px[j], py[i] - py[j]
-                            linked = math.sqrt(ex * ex + ey * ey) <= lim
-                        break
-            start[i] = ok[i] and not linked
-            if start[i] and first < 0:
-                first = i
-        if first < 0:
-            first = 0
-        n_q = 0
-        m = 0
-        while m < n:  # clusters in scan order from the first start (the scan is a ring)
-            i0 = _ring(first + m, n)
-            if not ok[i0]:
-                m += 1
+            if not (math.isfinite(r) and r >= range_min and r < range_max):
                 continue
-            n_mem = 0
-            members[n_mem] = i0
-            n_mem += 1
-            m += 1
-            while m < n:
-                i = _ring(first + m, n)
-                if ok[i]:
-                    if start[i]:
-                        break
-                    members[n_mem] = i
-                    n_mem += 1
-                m += 1
-            # Step 3: pieces of at most 2 max_r from the cluster's first point.
-            fx, fy = px[members[0]], py[members[0]]
-            reach = 0.0
-            for a in range(n_mem):
-                ex, ey = px[members[a]] - fx, py[members[a]] - fy
-                d0[a] = math.sqrt(ex * ex + ey * ey)
-                reach = max(reach, d0[a])
-            struct = reach > extent_m
-            reach = 0.0
-            p0 = 0
-            num_prev = 0.0
-            for a in range(n_mem + 1):
-                if a < n_mem:
-                    reach = max(reach, d0[a])
-                    num = math.floor(reach / (2.0 * max_r))
-                    if a == 0 or num == num_prev:
-                        num_prev = num
-                        continue
-                    num_prev = num
-                # Step 4: a circle for members[p0:a].
-                near = members[p0]
-                for c in range(p0, a):
-                    if ranges[b, members[c]] < ranges[b, near]:
-                        near = members[c]
-                rho = ranges[b, near]
-                ia, ib = members[p0], members[a - 1]
+            beam[n_ok] = i
+            px[n_ok] = x0 + r * (ca[b, i] * ct - sa[b, i] * st)  # rotated body-frame direction
+            py[n_ok] = y0 + r * (sa[b, i] * ct + ca[b, i] * st)
+            pr[n_ok] = r
+            pa[n_ok] = angles[b, i]
+            if n_ok > 0:
+                j = n_ok - 1
+                start[n_ok] = not _linked(px[n_ok], py[n_ok], r, pa[n_ok], px[j], py[j], pr[j],
+                                          pa[j], i - beam[j], max_gap, max_dang, break_d,
+                                          break_f)
+            n_ok += 1
+        if n_ok > 1:  # the first return's predecessor is the last one (the ring)
+            j = n_ok - 1
+            start[0] = not _linked(px[0], py[0], pr[0], pa[0], px[j], py[j], pr[j], pa[j],
+                                   beam[0] - beam[j] + n, max_gap, max_dang, break_d, break_f)
+        elif n_ok == 1:
+            start[0] = True
+        first = 0
+        for m in range(n_ok):
+            if start[m]:
+                first = m
+                break
+        # Steps 3-4 in one pass around the ring from the first start: clusters, cut into pieces
+        # of at most 2 max_r from the cluster's first point; the K nearest pieces are kept.
+        # The reach is tracked squared: sqrt is monotone, so sqrt(max d^2) is max d exactly,
+        # and the piece number is only recomputed near the next multiple of 2 max_r.
+        n_q = 0
+        n_top = 0
+        n_c = -1
+        fx = fy = reach2 = next2 = 0.0
+        num_prev = 0.0
+        p0 = near = 0
+        near_r = 0.0
+        for m in range(n_ok + 1):
+            a = first + m if first + m < n_ok else first + m - n_ok
+            if m < n_ok:
+                ex, ey = px[a] - fx, py[a] - fy
+                d2 = max(reach2, ex * ex + ey * ey)
+                if not (m == 0 or start[a] or d2 >= next2):  # the common case: same piece
+                    reach2 = d2
+                    if pr[a] < near_r:
+                        near, near_r = a, pr[a]
+                    continue
+            new_cluster = m == n_ok or m == 0 or start[a]
+            cut = new_cluster
+            if not new_cluster:
+                reach2 = d2
+                num = math.floor(math.sqrt(reach2) / (2.0 * max_r))
+                cut = num != num_prev
+                num_prev = num
+                next2 = ((num + 1.0) * (2.0 * max_r)) ** 2 * (1.0 - 1e-9)
+            if cut and m > 0:  # close the piece p0 .. a - 1
+                if n_top < k_slots or near_r < top_rho[n_top - 1]:  # ties keep scan order
+                    pos = min(n_top, k_slots - 1)
+                    while pos > 0 and top_rho[pos - 1] > near_r:
+                        top_rho[pos] = top_rho[pos - 1]
+                        top_q[pos] = top_q[pos - 1]
+                        pos -= 1
+                    top_rho[pos] = near_r
+                    top_q[pos] = n_q
+                    n_top = min(n_top + 1, k_slots)
+                q_near[n_q] = near
+                q_first[n_q] = p0
+                q_last[n_q] = a - 1 if a > 0 else n_ok - 1
+                q_cluster[n_q] = n_c
+                n_q += 1
+            if new_cluster and m > 0:
+                c_struct[n_c] = math.sqrt(reach2) > extent_m
+            if m == n_ok:
+                break
+            if new_cluster:
+                n_c += 1
+                fx, fy = px[a], py[a]
+                reach2 = num_prev = 0.0
+                next2 = (2.0 * max_r) ** 2 * (1.0 - 1e-9)
+            if cut:
+                p0 = near = a
+                near_r = pr[a]
+            elif pr[a] < near_r:
+                near, near_r = a, pr[a]
+        for slot in range(k_slots):  # Step 4: a circle for each of the K nearest pieces
+            if slot < n_top:
+                g = top_q[slot]
+                near = q_near[g]
+                rho = pr[near]
+                ia, ib = q_first[g], q_last[g]
                 h = 0.5 * math.hypot(px[ib] - px[ia], py[ib] - py[ia]) + 0.5 * rho * step
                 rad = min(max(h, min_r), max_r)
                 for _ in range(3):
                     rad = h * (rho + rad) / math.sqrt(rho * rho + 2.0 * rho * rad)
                 rad = min(max(rad, min_r), max_r)
-                q_rho[n_q] = rho
-                q_cx[n_q] = px[near] + rad * ((px[near] - x0) / rho)
-                q_cy[n_q] = py[near] + rad * ((py[near] - y0) / rho)
-                q_rad[n_q] = rad
-                q_s[n_q] = struct
-                n_q += 1
-                p0 = a
-        order = np.argsort(q_rho[:n_q], kind="mergesort")  # stable: scan order breaks ties
-        for slot in range(k_slots):
-            if slot < n_q:
-                g = order[slot]
-                out_c[b, slot, 0] = q_cx[g]
-                out_c[b, slot, 1] = q_cy[g]
-                out_r[b, slot] = q_rad[g]
-                out_rho[b, slot] = q_rho[g]
-                out_s[b, slot] = q_s[g]
+                out_c[b, slot, 0] = px[near] + rad * ((px[near] - x0) / rho)
+                out_c[b, slot, 1] = py[near] + rad * ((py[near] - y0) / rho)
+                out_r[b, slot] = rad
+                out_rho[b, slot] = rho
+                out_s[b, slot] = c_struct[q_cluster[g]]
                 out_v[b, slot] = True
             else:
                 out_c[b, slot, 0] = 0.0
@@ -253,7 +271,10 @@ def _detect(ranges, angles, ca, sa, pose, range_min, range_max, max_gap, break_d
 
 def detect(params, ranges_m, angles, est_pose):
     """Steps 1-4 of ``fuzzynav.sim.perception`` compiled: (centre, radius, range, structure,
-    valid) arrays of ``Detections``."""
+    valid) arrays of ``Detections``.
+
+    One pass over the beams finds and links the returns, one pass around the ring cuts clusters
+    into pieces and keeps the K nearest; nothing is allocated per episode."""
     batch, n_beams = ranges_m.shape
     k = int(params.n_slots)
     out = (np.empty((batch, k, 2)), np.empty((batch, k)), np.empty((batch, k)),

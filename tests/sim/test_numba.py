@@ -98,6 +98,26 @@ def test_numba_detect_equals_numpy(n_beams, gap):
                                        atol=1e-12, err_msg=name)
 
 
+
+@needs_numba
+def test_numba_detect_breaks_ties_in_scan_order():
+    """A noiseless symmetric room: pieces at exactly equal ranges keep the reference's order."""
+    lidar = LidarParams(n_beams=400)
+    angles = beam_angles(lidar)
+    rects = np.array([[-3.0, -3.0, 3.0, 3.0], [1.0, -0.5, 2.0, 0.5], [-2.0, -0.5, -1.0, 0.5]])
+    walls = np.broadcast_to(rectangles_to_segments(rects), (2, 12, 2, 2))
+    pose = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, np.pi / 2]])
+    none = np.zeros((2, 0), bool)
+    exact = cast_rays(pose, angles, walls, np.ones((2, 12), bool), np.zeros((2, 0, 2)),
+                      np.zeros((2, 0)), none)
+    ranges = scan(lidar, exact, None)
+    params = PerceptionParams(n_slots=10)
+    ref = detect(params, ranges, angles, pose, backend="numpy")
+    fast = detect(params, ranges, angles, pose, backend="numba")
+    assert len(np.unique(ref.range_m[0])) < 10  # there are ties to break
+    assert np.array_equal(fast.range_m, ref.range_m)
+    np.testing.assert_allclose(fast.centre_xy, ref.centre_xy, rtol=0, atol=1e-12)
+
 def _assert_tracks_equal(fast, ref):
     for name in ("valid", "structure", "n_updates"):
         assert np.array_equal(getattr(fast, name), getattr(ref, name)), name
