@@ -14,7 +14,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["associate", "cast_rays", "clearance", "detect", "obstacle_state"]
+__all__ = ["associate", "cast_rays", "clearance", "detect", "obstacle_state", "scan"]
 
 _INSIDE_MARGIN = 1e-9  # as fuzzynav.sim.lidar._INSIDE_MARGIN
 
@@ -114,6 +114,29 @@ def cast_rays(pose, angles, walls, wall_valid, centre_xy, radius_m, active, even
           np.ascontiguousarray(centre_xy, dtype=np.float64),
           np.ascontiguousarray(radius_m, dtype=np.float64),
           np.ascontiguousarray(active, dtype=np.bool_), out)
+    return out
+
+
+@numba.njit(cache=True)
+def _scan(exact, error, range_min, range_max, out):
+    batch, n_beams = exact.shape
+    rows = error.shape[0]
+    for b in range(batch):
+        row = b % rows
+        for i in range(n_beams):
+            r = exact[b, i] + error[row, i]
+            out[b, i] = np.inf if r >= range_max else (-np.inf if r < range_min else r)
+
+
+def scan(exact_m, error, range_min_m, range_max_m) -> np.ndarray:
+    """``fuzzynav.sim.lidar.scan`` after the draw: (B, R) exact ranges plus the (S, R) error
+    (episode b takes row b % S; None: no error), then the range limits."""
+    exact_m = np.ascontiguousarray(exact_m, dtype=np.float64)
+    if error is None:
+        error = np.zeros((1, exact_m.shape[1]), np.float32)
+    out = np.empty(exact_m.shape)
+    _scan(exact_m, np.ascontiguousarray(error).reshape(-1, exact_m.shape[1]), float(range_min_m),
+          float(range_max_m), out)
     return out
 
 

@@ -159,23 +159,33 @@ def _cast_chunk(pose, angles, even, walls, wall_valid, centre_xy, radius_m, acti
 
 
 def scan(params: LidarParams, exact_m: np.ndarray,
-         rng: np.random.Generator | ScenarioNoise | None) -> np.ndarray:
+         rng: np.random.Generator | ScenarioNoise | None, backend: str | None = None
+         ) -> np.ndarray:
     """The scan the sensor reports for exact ranges (B, R): noise, dropouts and range limits.
 
     With ``rng`` None the scan is noiseless and has no dropouts (range limits still apply). The
     error is :func:`fuzzynav.sim.noise.range_perturbation`; a ScenarioNoise draws it once per
-    scenario and it is broadcast over the candidates that share the scenario.
+    scenario and it is broadcast over the candidates that share the scenario. Both backends
+    draw the same error; the numba one adds it and applies the limits in one pass.
     """
     std, p = params.range_noise_std_m, params.dropout_prob
+    batch, n_beams = exact_m.shape
     if rng is None:
-        ranges = np.array(exact_m, dtype=float)  # a copy: the limits apply in place
+        error = None
     elif isinstance(rng, ScenarioNoise):
-        batch, n_beams = exact_m.shape
-        rows = rng.per_scenario(partial(range_perturbation, std_m=std, dropout_prob=p),
-                                exact_m.shape)  # (S, R)
-        ranges = (exact_m.reshape(rng.repeats, -1, n_beams) + rows).reshape(batch, n_beams)
+        error = rng.per_scenario(partial(range_perturbation, std_m=std, dropout_prob=p),
+                                 exact_m.shape)  # (S, R), episode b takes row b % S
     else:
-        ranges = exact_m + range_perturbation(rng, exact_m.shape, std, p)  # (B, R); inf: dropout
+        error = range_perturbation(rng, exact_m.shape, std, p)  # (B, R); inf: dropout
+    if resolve_backend(backend) == "numba":
+        from fuzzynav.sim import _numba
+
+        return _numba.scan(exact_m, error, params.range_min_m, params.range_max_m)
+    if error is None:
+        ranges = np.array(exact_m, dtype=float)  # a copy: the limits apply in place
+    else:
+        rows = error.shape[0]
+        ranges = (exact_m.reshape(batch // rows, rows, n_beams) + error).reshape(batch, n_beams)
     with np.errstate(invalid="ignore"):
         np.copyto(ranges, np.inf, where=ranges >= params.range_max_m)
         np.copyto(ranges, -np.inf, where=ranges < params.range_min_m)

@@ -12,8 +12,10 @@ it stands wherever a Generator does, and :meth:`ScenarioNoise.per_scenario`, whi
 (S, ...) draws untiled so that a consumer can broadcast them over the repeats instead of copying.
 
 :func:`range_perturbation` is the lidar's error model: Gaussian range noise plus independent
-dropouts. Dropouts are drawn as the geometric gaps between successive dropped beams, which is
-exactly a Bernoulli trial per beam at about ``p`` draws per beam instead of one.
+dropouts. The noise is float32 Box-Muller (:func:`gaussian_f32`), twice as fast as
+numpy's float64 normals. Dropouts are drawn as the geometric gaps between successive dropped
+beams, which is exactly a Bernoulli trial per beam at about ``p`` draws per beam instead of one.
+Both backends of the simulator draw the noise here, so they see the same noise.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-__all__ = ["ScenarioNoise", "bernoulli_positions", "range_perturbation"]
+__all__ = ["ScenarioNoise", "bernoulli_positions", "gaussian_f32", "range_perturbation"]
 
 
 def bernoulli_positions(rng: np.random.Generator, n: int, p: float) -> np.ndarray:
@@ -47,20 +49,46 @@ def bernoulli_positions(rng: np.random.Generator, n: int, p: float) -> np.ndarra
     return pos[pos < n]
 
 
+def gaussian_f32(rng: np.random.Generator, n: int, std: float) -> np.ndarray:
+    """(n,) float32 normal draws of mean 0 and std ``std``, the Box-Muller transform of float32
+    uniforms.
+
+    About twice as fast as ``rng.standard_normal`` (float64 ziggurat) for a batch of scans:
+    numpy's float32 log, sqrt, sin and cos are vectorised. Draws ``2 h`` uniforms u with
+    ``h = ceil(n / 2)``; pair (u_i, u_{h+i}) gives draws i and h + i. The 24-bit uniforms bound
+    |z| by sqrt(-2 ln 2^-24) = 5.8 std (a tail of probability 8e-9 is cut).
+    """
+    h = (n + 1) // 2
+    u = rng.random(2 * h, dtype=np.float32)
+    radius = u[:h]
+    np.subtract(np.float32(1.0), radius, out=radius)  # (0, 1]: 1 - u is exact in float32
+    np.log(radius, out=radius)
+    radius *= np.float32(-2.0 * std * std)
+    np.sqrt(radius, out=radius)
+    angle = u[h:]
+    angle *= np.float32(2.0 * math.pi)
+    out = np.empty(2 * h, np.float32)
+    np.cos(angle, out=out[:h])
+    np.sin(angle, out=out[h:])
+    out[:h] *= radius
+    out[h:] *= radius
+    return out[:n]
+
+
 def range_perturbation(rng: np.random.Generator, shape: tuple[int, ...], std_m: float,
                        dropout_prob: float) -> np.ndarray:
-    """What the lidar adds to the exact ranges: (shape) Gaussian noise of std ``std_m`` [m],
-    and ``+inf`` (no return) at each element independently with probability ``dropout_prob``.
+    """What the lidar adds to the exact ranges: (shape) float32 Gaussian noise of std ``std_m``
+    [m], and ``+inf`` (no return) at each element independently with probability
+    ``dropout_prob``.
 
-    Draws ``standard_normal(shape)`` (none if ``std_m`` is 0), then the dropout gaps.
+    Draws :func:`gaussian_f32` of the element count (none if ``std_m`` is 0), then the dropout
+    gaps. float32 is ample for a centimetre of noise (a relative 6e-8 of it); added to float64
+    ranges it gives float64.
     """
-    if std_m > 0:
-        out = rng.standard_normal(shape)
-        out *= std_m
-    else:
-        out = np.zeros(shape)
-    out.reshape(-1)[bernoulli_positions(rng, out.size, dropout_prob)] = np.inf
-    return out
+    size = math.prod(shape)
+    out = gaussian_f32(rng, size, std_m) if std_m > 0 else np.zeros(size, np.float32)
+    out[bernoulli_positions(rng, size, dropout_prob)] = np.inf
+    return out.reshape(shape)
 
 
 class ScenarioNoise:

@@ -225,7 +225,8 @@ def step(config: RolloutConfig, world: World, state: SimState, policy: Policy,
     angles = beam_angles(config.lidar)
     exact = cast_rays(state.pose, angles, world.walls, world.wall_valid, obs_now.centre_xy,
                       obs_now.radius_m, obs_now.active, backend=config.backend)  # 1. (B, R)
-    ranges = scan(config.lidar, exact, rng if config.sensor_noise else None)
+    ranges = scan(config.lidar, exact, rng if config.sensor_noise else None,
+                  backend=config.backend)
     seen_pose = state.pose if config.oracle else state.est_pose
     tracks, perceived = perceive(config.perception, state.tracks, ranges, angles, seen_pose, t,
                                  backend=config.backend)

@@ -7,7 +7,12 @@ import numpy as np
 
 from fuzzynav.robot import LidarParams
 from fuzzynav.sim.lidar import scan
-from fuzzynav.sim.noise import ScenarioNoise, bernoulli_positions, range_perturbation
+from fuzzynav.sim.noise import (
+    ScenarioNoise,
+    bernoulli_positions,
+    gaussian_f32,
+    range_perturbation,
+)
 
 
 def test_bernoulli_positions_statistics():
@@ -32,6 +37,19 @@ class _AlwaysOne:
 def test_bernoulli_positions_draws_until_the_end():
     np.testing.assert_array_equal(bernoulli_positions(_AlwaysOne(), 5000, 0.01), np.arange(5000))
 
+
+
+def test_gaussian_f32_is_normal():
+    n = 400_001  # odd: one draw of the last pair is dropped
+    z = gaussian_f32(np.random.default_rng(3), n, 2.0)
+    assert z.shape == (n,) and z.dtype == np.float32 and np.isfinite(z).all()
+    z = z.astype(float) / 2.0
+    tol = 4.0 / np.sqrt(n)
+    assert abs(z.mean()) < tol and abs(z.std() - 1.0) < tol
+    assert abs((np.abs(z) > 2.0).mean() - 0.0455) < 0.0015  # two-sided 2-sigma tail
+    assert abs(np.mean(z ** 4) - 3.0) < 0.05  # kurtosis
+    h = (n + 1) // 2
+    assert abs(np.corrcoef(z[:h - 1], z[h:])[0, 1]) < tol  # the two draws of a pair
 
 def test_range_perturbation_std_and_dropouts():
     out = range_perturbation(np.random.default_rng(1), (256, 400), 0.01, 0.05)

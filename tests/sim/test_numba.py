@@ -14,6 +14,7 @@ from fuzzynav.sim.backend import numba_available, resolve_backend
 from fuzzynav.sim.bench import bench_world
 from fuzzynav.sim.lidar import beam_angles, cast_rays, scan
 from fuzzynav.sim.metrics import clearance
+from fuzzynav.sim.noise import ScenarioNoise
 from fuzzynav.sim.obstacles import obstacle_state
 from fuzzynav.sim.perception import PerceptionParams, TrackState, _associate, detect, perceive
 from fuzzynav.sim.world import KIND_CONSTANT_VELOCITY, KIND_PATROL, rectangles_to_segments
@@ -43,6 +44,19 @@ def test_numba_cast_rays_equals_numpy(n_beams):
         np.testing.assert_allclose(fast[np.isfinite(ref)], ref[np.isfinite(ref)], rtol=0,
                                    atol=1e-12)
 
+
+
+@needs_numba
+def test_numba_scan_equals_numpy():
+    """The same draw, the same noisy ranges: one generator, per-scenario noise, no noise."""
+    lidar = LidarParams(n_beams=64, dropout_prob=0.1)
+    exact = np.random.default_rng(0).uniform(0.0, 14.0, (6, 64))
+    exact[0, :4] = [np.inf, 0.15, 0.1499999, 12.0]
+    for make in (lambda: np.random.default_rng(1), lambda: ScenarioNoise([5, 6, 7], 2),
+                 lambda: None):
+        ref = scan(lidar, exact, make(), backend="numpy")
+        fast = scan(lidar, exact, make(), backend="numba")
+        np.testing.assert_array_equal(fast, ref)
 
 @needs_numba
 def test_numba_cast_rays_uneven_beams_and_inside_disc():
