@@ -40,17 +40,40 @@ def _hit_segment(dx, dy, best, lo, hi, ax, ay, ex, ey, num_t):
     for i in range(lo, hi):
         den = dx[i] * ey - dy[i] * ex
         t = num_t / den
-        u = (ax * dy[i] - ay * dx[i]) / den
-        hit = (den != 0) & (t >= 0) & (u >= 0) & (u <= 1) & (t < best[i])
+        num_u = ax * dy[i] - ay * dx[i]  # u = num_u / den in [0, 1], without the division
+        hit = ((den != 0) & (t >= 0) & (num_u >= min(den, 0.0)) & (num_u <= max(den, 0.0))
+               & (t < best[i]))
         best[i] = t if hit else best[i]
+
+
+@numba.njit(cache=True, inline="always")
+def _quad_turn(walls, wall_valid, b, q) -> float:
+    """+1 (-1) if segments q..q+3 close a convex quad turning left (right) at every corner,
+    else 0 (as ``fuzzynav.sim.lidar._quad_turns``)."""
+    left = right = 0
+    for f in range(4):
+        g = q + (f + 1) % 4
+        if not (wall_valid[b, q + f] and walls[b, q + f, 1, 0] == walls[b, g, 0, 0]
+                and walls[b, q + f, 1, 1] == walls[b, g, 0, 1]):
+            return 0.0
+        cross = ((walls[b, q + f, 1, 0] - walls[b, q + f, 0, 0])
+                 * (walls[b, g, 1, 1] - walls[b, g, 0, 1])
+                 - (walls[b, q + f, 1, 1] - walls[b, q + f, 0, 1])
+                 * (walls[b, g, 1, 0] - walls[b, g, 0, 0]))
+        left += cross > 0
+        right += cross < 0
+    return 1.0 if left == 4 else (-1.0 if right == 4 else 0.0)
 
 
 @numba.njit(cache=True, error_model="numpy")
 def _cast(pose, ca, sa, even, walls, wall_valid, centre_xy, radius_m, active, out):
     batch, n_beams = out.shape
+    n_walls = walls.shape[1]
     step = 2.0 * math.pi / max(n_beams, 1)
     dx = np.empty(n_beams)
     dy = np.empty(n_beams)
+    num_t = np.empty(n_walls)
+    back = np.empty(n_walls, np.bool_)
     for b in range(batch):
         ox, oy, th = pose[b, 0], pose[b, 1], pose[b, 2]
         ct, st = math.cos(th), math.sin(th)
@@ -59,8 +82,20 @@ def _cast(pose, ca, sa, even, walls, wall_valid, centre_xy, radius_m, active, ou
             dx[i] = ca[i] * ct - sa[i] * st
             dy[i] = sa[i] * ct + ca[i] * st
             best[i] = np.inf
-        for s in range(walls.shape[1]):
-            if not wall_valid[b, s]:
+        for s in range(n_walls):  # a' x e, with a' = a - o; its sign: the side o is on
+            num_t[s] = ((walls[b, s, 0, 0] - ox) * (walls[b, s, 1, 1] - walls[b, s, 0, 1])
+                        - (walls[b, s, 0, 1] - oy) * (walls[b, s, 1, 0] - walls[b, s, 0, 0]))
+            back[s] = False
+        for q in range(0, n_walls - 3, 4):  # back faces of the closed quads the sensor is out of
+            turn = _quad_turn(walls, wall_valid, b, q)
+            if turn != 0.0:
+                outside = False
+                for f in range(q, q + 4):
+                    outside |= turn * num_t[f] < 0
+                for f in range(q, q + 4):
+                    back[f] = outside and turn * num_t[f] > 0
+        for s in range(n_walls):
+            if not wall_valid[b, s] or back[s]:
                 continue
             ax = walls[b, s, 0, 0] - ox
             ay = walls[b, s, 0, 1] - oy
@@ -74,10 +109,10 @@ def _cast(pose, ca, sa, even, walls, wall_valid, centre_xy, radius_m, active, ou
                                    n_beams)
             ex = walls[b, s, 1, 0] - walls[b, s, 0, 0]
             ey = walls[b, s, 1, 1] - walls[b, s, 0, 1]
-            num_t = ax * ey - ay * ex
             first = start % n_beams
-            _hit_segment(dx, dy, best, first, min(first + count, n_beams), ax, ay, ex, ey, num_t)
-            _hit_segment(dx, dy, best, 0, first + count - n_beams, ax, ay, ex, ey, num_t)
+            _hit_segment(dx, dy, best, first, min(first + count, n_beams), ax, ay, ex, ey,
+                         num_t[s])
+            _hit_segment(dx, dy, best, 0, first + count - n_beams, ax, ay, ex, ey, num_t[s])
         for k in range(centre_xy.shape[1]):
             if not active[b, k]:
                 continue

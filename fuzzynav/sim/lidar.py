@@ -10,7 +10,10 @@ from the sensor, so each primitive is intersected with those beams alone (plus o
 on each side, which absorbs rounding), not with all R. A disc that contains the sensor, a segment
 through it, or beams that are not evenly spaced over a full turn fall back to all beams. The
 per-beam test is the same formula either way, so culling changes which pairs are evaluated, never
-a range. The numba kernel (``fuzzynav.sim._numba``) is the same algorithm compiled.
+a range. Back-face culling: a rectangle (four consecutive segments closing a convex quad, as
+``rectangles_to_segments`` lays it out) seen from outside is only ever first hit on the faces
+that face the sensor, so the others are skipped (:func:`_back_faces`). The numba kernel
+(``fuzzynav.sim._numba``) is the same algorithm compiled.
 
 Shape letters: B episodes, R beams, S wall segments, K obstacles, N (primitive, beam) candidates.
 """
@@ -102,6 +105,39 @@ def _candidates(start: np.ndarray, count: np.ndarray, n_beams: int
     return prim, (prim // per_ep) * n_beams + beam
 
 
+def _quad_turns(walls: np.ndarray, wall_valid: np.ndarray) -> np.ndarray:
+    """(b, S // 4) +1 (-1) where segments 4q..4q+3 are valid and close a convex quad turning
+    left (right) at every corner, each segment ending where the next begins; else 0. This is
+    how :func:`fuzzynav.sim.world.rectangles_to_segments` lays out a rectangle."""
+    batch, n_quads = walls.shape[0], walls.shape[1] // 4
+    quad = walls[:, :4 * n_quads].reshape(batch, n_quads, 4, 2, 2)  # (b, Q, face, end, xy)
+    after = np.roll(quad, -1, axis=2)  # the next face of each face
+    closed = (np.all(quad[:, :, :, 1] == after[:, :, :, 0], axis=(2, 3))
+              & wall_valid[:, :4 * n_quads].reshape(batch, n_quads, 4).all(axis=2))
+    e = quad[:, :, :, 1] - quad[:, :, :, 0]  # (b, Q, 4, 2)
+    e_next = after[:, :, :, 1] - after[:, :, :, 0]
+    cross = e[..., 0] * e_next[..., 1] - e[..., 1] * e_next[..., 0]  # (b, Q, 4) turn at the end
+    turn = np.where((cross > 0).all(axis=2), 1.0, np.where((cross < 0).all(axis=2), -1.0, 0.0))
+    return np.where(closed, turn, 0.0)
+
+
+def _back_faces(walls: np.ndarray, wall_valid: np.ndarray, num_t: np.ndarray) -> np.ndarray:
+    """(b, S) faces of closed convex quads that face away from a sensor outside the quad.
+
+    ``num_t`` (b, S) is a' x e: its sign times the quad's turn is negative where the sensor is
+    on the outer side of a face. From outside a convex shape a ray enters it through such a
+    front face before it can leave through a back face, so no back face is ever a first hit
+    and skipping them leaves every range as it is. From inside (no front face) none is skipped.
+    """
+    batch, n_quads = num_t.shape[0], num_t.shape[1] // 4
+    side = (_quad_turns(walls, wall_valid)[:, :, None]
+            * num_t[:, :4 * n_quads].reshape(batch, n_quads, 4))  # (b, Q, 4)
+    outside = (side < 0).any(axis=2, keepdims=True)
+    back = np.zeros(num_t.shape, dtype=bool)
+    back[:, :4 * n_quads] = (outside & (side > 0)).reshape(batch, 4 * n_quads)
+    return back
+
+
 def _cast_chunk(pose, angles, even, walls, wall_valid, centre_xy, radius_m, active) -> np.ndarray:
     batch, n_beams = pose.shape[0], angles.shape[0]
     ox, oy, th = pose[:, 0:1], pose[:, 1:2], pose[:, 2:3]  # (b, 1)
@@ -121,20 +157,24 @@ def _cast_chunk(pose, angles, even, walls, wall_valid, centre_xy, radius_m, acti
             hi = np.maximum(b0, b0 + span) / step
             full = ((np.abs(span) > math.pi - 1e-6) | (np.hypot(ax, ay) < 1e-9)
                     | (np.hypot(bx, by) < 1e-9) | (not even))
-            start, count = _windows(lo, hi, full, wall_valid, n_beams)
-            prim, flat = _candidates(start, count, n_beams)
             # Ray o + t d meets segment a + u e where t = (a' x e) / (d x e),
             # u = (a' x d) / (d x e) with a' = a - o; a' x e does not depend on the beam.
-            ex = (walls[:, :, 1, 0] - walls[:, :, 0, 0]).ravel()[prim]  # (N,)
-            ey = (walls[:, :, 1, 1] - walls[:, :, 0, 1]).ravel()[prim]
+            ex_s = walls[:, :, 1, 0] - walls[:, :, 0, 0]  # (b, S)
+            ey_s = walls[:, :, 1, 1] - walls[:, :, 0, 1]
+            num_t_s = ax * ey_s - ay * ex_s  # (b, S)
+            keep = wall_valid & ~_back_faces(walls, wall_valid, num_t_s)
+            start, count = _windows(lo, hi, full, keep, n_beams)
+            prim, flat = _candidates(start, count, n_beams)
+            ex, ey = ex_s.ravel()[prim], ey_s.ravel()[prim]  # (N,)
             axn, ayn = ax.ravel()[prim], ay.ravel()[prim]
             dxn, dyn = dx[flat], dy[flat]
-            num_t = axn * ey - ayn * ex
+            num_t = num_t_s.ravel()[prim]
             den = dxn * ey - dyn * ex
             num_u = axn * dyn - ayn * dxn
             t = num_t / den
-            u = num_u / den
-            hit = (den != 0) & (t >= 0) & (u >= 0) & (u <= 1)
+            # 0 <= u <= 1 without the division: num_u between 0 and den.
+            hit = ((den != 0) & (t >= 0) & (num_u >= np.minimum(den, 0.0))
+                   & (num_u <= np.maximum(den, 0.0)))
             np.minimum.at(best, flat[hit], t[hit])
         if centre_xy.shape[1]:
             fx = centre_xy[:, :, 0] - ox  # (b, K) [m]

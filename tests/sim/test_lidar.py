@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from fuzzynav.robot import LidarParams
-from fuzzynav.sim.lidar import beam_angles, cast_rays, scan
+from fuzzynav.sim.lidar import _back_faces, beam_angles, cast_rays, scan
 from fuzzynav.sim.world import rectangles_to_segments
 
 
@@ -110,3 +110,29 @@ def test_culled_cast_rays_equals_loop_at_full_resolution():
         assert np.array_equal(np.isinf(fast), np.isinf(slow))
         np.testing.assert_allclose(fast[np.isfinite(slow)], slow[np.isfinite(slow)], rtol=0,
                                    atol=1e-9)
+
+
+def test_back_face_culling_leaves_ranges_unchanged():
+    """Racks seen from outside lose their back faces; a sensor inside a rack loses none of it."""
+    rects = np.array([[-6.0, -5.0, 7.0, 6.0], [1.0, -1.0, 2.0, 1.0], [-3.0, 2.0, -1.0, 3.0],
+                      [3.0, 3.0, 4.0, 5.0]])
+    segs = rectangles_to_segments(rects)  # (16, 2, 2), each rectangle counter-clockwise
+    segs[12:] = segs[12:][::-1, ::-1]  # the last one clockwise
+    pose = np.array([[0.0, 0.0, 0.3], [-2.0, -3.0, 2.0], [1.5, 0.2, -1.0]])  # the last: in a rack
+    batch = pose.shape[0]
+    walls = np.broadcast_to(segs, (batch, 16, 2, 2))
+    valid = np.ones((batch, 16), bool)
+    a = walls[:, :, 0] - pose[:, None, :2]
+    e = walls[:, :, 1] - walls[:, :, 0]
+    back = _back_faces(walls, valid, a[..., 0] * e[..., 1] - a[..., 1] * e[..., 0])
+    assert not back[:, :4].any()  # the room, from inside
+    per_rack = back[:, 4:].reshape(batch, 3, 4).sum(axis=2)  # from outside: 2 or 3 faces
+    assert np.isin(per_rack[:2], [2, 3]).all()
+    assert per_rack[2, 0] == 0 and np.isin(per_rack[2, 1:], [2, 3]).all()  # inside the first
+    angles = beam_angles(LidarParams(n_beams=400))
+    none = np.zeros((batch, 0), bool)
+    args = (walls, valid, np.zeros((batch, 0, 2)), np.zeros((batch, 0)), none)
+    fast = cast_rays(pose, angles, *args, backend="numpy")
+    slow = _loop_cast(pose, angles, *args)
+    assert np.array_equal(np.isinf(fast), np.isinf(slow))
+    np.testing.assert_allclose(fast, slow, rtol=0, atol=1e-9)

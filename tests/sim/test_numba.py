@@ -46,6 +46,23 @@ def test_numba_cast_rays_equals_numpy(n_beams):
 
 
 
+
+@needs_numba
+def test_numba_cast_rays_culls_as_numpy():
+    """Racks clockwise and counter-clockwise, seen from outside and from inside one."""
+    rects = np.array([[-6.0, -5.0, 7.0, 6.0], [1.0, -1.0, 2.0, 1.0], [-3.0, 2.0, -1.0, 3.0]])
+    segs = rectangles_to_segments(rects)
+    segs[8:] = segs[8:][::-1, ::-1]  # clockwise
+    pose = np.array([[0.0, 0.0, 0.3], [-2.0, 2.5, 2.0], [1.5, 0.2, -1.0], [-5.0, 0.0, 0.0]])
+    walls = np.broadcast_to(segs, (4, 12, 2, 2))
+    centre = np.array([[[0.0, 3.0]]] * 4)
+    args = (pose, beam_angles(LidarParams(n_beams=400)), walls, np.ones((4, 12), bool), centre,
+            np.full((4, 1), 0.4), np.ones((4, 1), bool))
+    ref = cast_rays(*args, backend="numpy")
+    fast = cast_rays(*args, backend="numba")
+    assert np.array_equal(np.isinf(ref), np.isinf(fast))
+    np.testing.assert_allclose(fast[np.isfinite(ref)], ref[np.isfinite(ref)], rtol=0, atol=1e-12)
+
 @needs_numba
 def test_numba_scan_equals_numpy():
     """The same draw, the same noisy ranges: one generator, per-scenario noise, no noise."""
