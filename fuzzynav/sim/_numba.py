@@ -29,20 +29,54 @@ def _window(lo: float, hi: float, full: bool, n_beams: int):
 
 
 @numba.njit(cache=True, inline="always")
+def _bearing(y: float, x: float) -> float:
+    """atan2(y, x) to within 2e-7 rad, for the beam windows only: their beam of margin (0.016
+    rad at 400 beams) absorbs the error, so the windows still hold every beam that can hit and
+    no range changes, at a fraction of the cost of libm's atan2. Octant reduction, then atan(z)
+    for |z| <= tan(pi/8) by its Taylor series to z^13 (error below |z|^15 / 15)."""
+    ax, ay = abs(x), abs(y)
+    hi, lo = max(ax, ay), min(ax, ay)
+    a = lo / hi if hi > 0 else 0.0  # in [0, 1]
+    far = a > 0.41421356237309503  # tan(pi / 8)
+    z = (a - 1.0) / (a + 1.0) if far else a
+    z2 = z * z
+    t = z * (1.0 + z2 * (-1.0 / 3.0 + z2 * (1.0 / 5.0 + z2 * (-1.0 / 7.0 + z2 * (
+        1.0 / 9.0 + z2 * (-1.0 / 11.0 + z2 * (1.0 / 13.0)))))))
+    t = t + math.pi / 4.0 if far else t
+    t = math.pi / 2.0 - t if ay > ax else t
+    t = math.pi - t if x < 0 else t
+    return -t if y < 0 else t
+
+
+@numba.njit(cache=True, inline="always")
 def _near_zero(x: float, y: float) -> bool:
     """hypot(x, y) < 1e-9, with the hypot only when both components are that small."""
     return abs(x) < 1e-9 and abs(y) < 1e-9 and math.hypot(x, y) < 1e-9
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _hit_segment(dx, dy, best, lo, hi, ax, ay, ex, ey, num_t):
-    """Beams lo..hi-1 against one segment; branch-free so that the loop vectorises."""
-    for i in range(lo, hi):
+def _hit_segment(dx, dy, best, ax, ay, ex, ey, num_t):
+    """Beams (slices of the directions and the ranges) against one segment; branch-free and
+    indexed from 0 (no negative-index wraparound) so that the loop vectorises."""
+    for i in range(best.shape[0]):
         den = dx[i] * ey - dy[i] * ex
         t = num_t / den
         num_u = ax * dy[i] - ay * dx[i]  # u = num_u / den in [0, 1], without the division
         hit = ((den != 0) & (t >= 0) & (num_u >= min(den, 0.0)) & (num_u <= max(den, 0.0))
                & (t < best[i]))
+        best[i] = t if hit else best[i]
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _hit_disc(dx, dy, best, fx, fy, r2):
+    """Beams (slices, as for ``_hit_segment``) against one disc; from inside, its far side."""
+    for i in range(best.shape[0]):
+        tca = fx * dx[i] + fy * dy[i]  # distance to the point of closest approach
+        disc = r2 - (fx * fx + fy * fy - tca * tca)
+        half = math.sqrt(max(disc, 0.0))
+        near = tca - half
+        t = near if near >= 0 else tca + half
+        hit = (disc >= 0) & (t >= 0) & (t < best[i])
         best[i] = t if hit else best[i]
 
 
@@ -101,8 +135,8 @@ def _cast(pose, ca, sa, even, walls, wall_valid, centre_xy, radius_m, active, ou
             ay = walls[b, s, 0, 1] - oy
             bx = walls[b, s, 1, 0] - ox
             by = walls[b, s, 1, 1] - oy
-            b0 = math.atan2(ay, ax) - th
-            span = (math.atan2(by, bx) - th - b0 + math.pi) % (2.0 * math.pi) - math.pi
+            b0 = _bearing(ay, ax) - th
+            span = (_bearing(by, bx) - th - b0 + math.pi) % (2.0 * math.pi) - math.pi
             full = (abs(span) > math.pi - 1e-6 or _near_zero(ax, ay) or _near_zero(bx, by)
                     or not even)
             start, count = _window(min(b0, b0 + span) / step, max(b0, b0 + span) / step, full,
@@ -110,9 +144,11 @@ def _cast(pose, ca, sa, even, walls, wall_valid, centre_xy, radius_m, active, ou
             ex = walls[b, s, 1, 0] - walls[b, s, 0, 0]
             ey = walls[b, s, 1, 1] - walls[b, s, 0, 1]
             first = start % n_beams
-            _hit_segment(dx, dy, best, first, min(first + count, n_beams), ax, ay, ex, ey,
+            end = min(first + count, n_beams)
+            wrap = max(first + count - n_beams, 0)  # the window's part past the last beam
+            _hit_segment(dx[first:end], dy[first:end], best[first:end], ax, ay, ex, ey,
                          num_t[s])
-            _hit_segment(dx, dy, best, 0, first + count - n_beams, ax, ay, ex, ey, num_t[s])
+            _hit_segment(dx[:wrap], dy[:wrap], best[:wrap], ax, ay, ex, ey, num_t[s])
         for k in range(centre_xy.shape[1]):
             if not active[b, k]:
                 continue
@@ -122,22 +158,15 @@ def _cast(pose, ca, sa, even, walls, wall_valid, centre_xy, radius_m, active, ou
             r2 = r ** 2
             d2 = fx * fx + fy * fy
             half_width = math.asin(min(r / math.sqrt(d2), 1.0)) if d2 > 0 else math.pi
-            bearing = math.atan2(fy, fx) - th
+            bearing = _bearing(fy, fx) - th
             full = d2 <= r2 * (1.0 + _INSIDE_MARGIN) or not even
             start, count = _window((bearing - half_width) / step, (bearing + half_width) / step,
                                    full, n_beams)
             first = start % n_beams
-            for j in range(count):
-                i = first + j if first + j < n_beams else first + j - n_beams
-                tca = fx * dx[i] + fy * dy[i]
-                disc = r2 - (fx * fx + fy * fy - tca * tca)
-                if disc < 0:
-                    continue
-                half = math.sqrt(disc)
-                near = tca - half
-                t = near if near >= 0 else tca + half
-                if t >= 0 and t < best[i]:
-                    best[i] = t
+            end = min(first + count, n_beams)
+            wrap = max(first + count - n_beams, 0)
+            _hit_disc(dx[first:end], dy[first:end], best[first:end], fx, fy, r2)
+            _hit_disc(dx[:wrap], dy[:wrap], best[:wrap], fx, fy, r2)
 
 
 def cast_rays(pose, angles, walls, wall_valid, centre_xy, radius_m, active, even) -> np.ndarray:

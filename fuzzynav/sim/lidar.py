@@ -13,7 +13,8 @@ per-beam test is the same formula either way, so culling changes which pairs are
 a range. Back-face culling: a rectangle (four consecutive segments closing a convex quad, as
 ``rectangles_to_segments`` lays it out) seen from outside is only ever first hit on the faces
 that face the sensor, so the others are skipped (:func:`_back_faces`). The numba kernel
-(``fuzzynav.sim._numba``) is the same algorithm compiled.
+(``fuzzynav.sim._numba``) is the same algorithm compiled; it finds the windows with a
+polynomial atan2 (error 2e-7 rad, well inside the margin), so its ranges are the same.
 
 Shape letters: B episodes, R beams, S wall segments, K obstacles, N (primitive, beam) candidates.
 """
