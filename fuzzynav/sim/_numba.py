@@ -382,36 +382,43 @@ def _associate(t, c_old, v_old, p_old, t_old, n_old, valid_old, det_c, det_r, de
                gate_m, q, r_meas, p_v0, max_speed, out_c, out_r, out_v, out_p, out_t, out_n,
                out_s, out_valid):
     batch, k = det_v.shape
-    cost = np.empty((k, k))
+    pair_d = np.empty(k * k)  # the gated (track, detection) pairs, nearest first
+    pair_f = np.empty(k * k, np.int64)  # ... as the flat index track * K + detection
     track_of_det = np.empty(k, np.int64)
     taken = np.empty(k, np.bool_)
     free = np.empty(k, np.int64)
     for b in range(batch):
+        n_pairs = 0
         for ti in range(k):  # Step 5: gated distances from the predicted centres
+            if not valid_old[b, ti]:
+                continue
             dtt = max(t[b] - t_old[b, ti], 0.0)
             pred_x = c_old[b, ti, 0] + v_old[b, ti, 0] * dtt
             pred_y = c_old[b, ti, 1] + v_old[b, ti, 1] * dtt
             for di in range(k):
+                if not det_v[b, di]:
+                    continue
                 ex, ey = pred_x - det_c[b, di, 0], pred_y - det_c[b, di, 1]
                 d = math.sqrt(ex * ex + ey * ey)
-                ok = valid_old[b, ti] and det_v[b, di] and d <= gate_m
-                cost[ti, di] = d if ok else np.inf
+                if d <= gate_m:  # sorted insertion; pairs come in flat order, so ties keep it
+                    pos = n_pairs
+                    while pos > 0 and pair_d[pos - 1] > d:
+                        pair_d[pos] = pair_d[pos - 1]
+                        pair_f[pos] = pair_f[pos - 1]
+                        pos -= 1
+                    pair_d[pos] = d
+                    pair_f[pos] = ti * k + di
+                    n_pairs += 1
         for di in range(k):
             track_of_det[di] = -1
             taken[di] = False
-        for _ in range(k):  # greedy: the globally nearest pair first, ties in flat order
-            best, bt, bd = np.inf, -1, -1
-            for ti in range(k):
-                for di in range(k):
-                    if cost[ti, di] < best:
-                        best, bt, bd = cost[ti, di], ti, di
-            if bt < 0:
-                break
-            track_of_det[bd] = bt
-            taken[bt] = True
-            for a in range(k):
-                cost[bt, a] = np.inf
-                cost[a, bd] = np.inf
+        # Greedy: the globally nearest pair first, ties in flat order. Going down the sorted
+        # pairs and keeping those whose track and detection are both still free is the same.
+        for p in range(n_pairs):
+            bt, bd = pair_f[p] // k, pair_f[p] % k
+            if not taken[bt] and track_of_det[bd] < 0:
+                track_of_det[bd] = bt
+                taken[bt] = True
         n_free = 0
         for s in range(k):  # free slots, in slot order
             if not taken[s]:
