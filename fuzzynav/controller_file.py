@@ -34,10 +34,10 @@ __all__ = [
 ]
 
 FORMAT = "fuzzynav-controller"
-VERSION = 1
+VERSION = 2
 _POINTS_OF_KIND = {"triangle": 3, "trapezoid": 4, "left_shoulder": 2, "right_shoulder": 2}
 _TOL = 1e-9  # slack of the numerical invariant checks [m/s]
-_MAY_BE_ZERO = ("pass_bias_rad", "swept_fraction")  # navigation fields that may be 0
+_MAY_BE_ZERO = ("pass_bias_m", "pass_bearing_rad", "swept_fraction")  # navigation, may be 0
 
 
 class ControllerFileError(ValueError):
@@ -52,7 +52,8 @@ class NavigationParams:
     goal_tolerance_m: float = 0.15  # the goal counts as reached within this [m]
     gamma_m: float = 0.2  # safety factor gamma, Eq. (10) [m]
     horizon_s: float = 2.0  # collision prediction time dt, Eqs. (11)-(14) [s]
-    pass_bias_rad: float = 0.0873  # P_o is read this far to the left (keep right) [rad]
+    pass_bias_m: float = 0.05  # the closest-approach offset is read this far left (keep right) [m]
+    pass_bearing_rad: float = 0.35  # an obstacle ahead is fed at least this far aside [rad]
     obstacle_speed_max_mps: float = 0.3  # V_omax, Eq. (12) [m/s]
     obstacle_radius_m: float = 0.8  # R_o, Eq. (10): zones assume obstacles at least this big [m]
     swept_fraction: float = 0.0  # kappa: the zones' second disc is R2 + kappa R1 (0: paper) [-]
@@ -79,7 +80,8 @@ class ControllerFile:
             oaflc=self.oaflc,
             gamma_m=np.asarray(nav.gamma_m),
             horizon_s=np.asarray(nav.horizon_s),
-            pass_bias_rad=np.asarray(nav.pass_bias_rad),
+            pass_bias_m=np.asarray(nav.pass_bias_m),
+            pass_bearing_rad=np.asarray(nav.pass_bearing_rad),
             obstacle_speed_max_mps=nav.obstacle_speed_max_mps,
             robot_radius_m=self.robot.radius_m,
             obstacle_radius_m=np.asarray(nav.obstacle_radius_m),
@@ -107,7 +109,8 @@ class ControllerFile:
                 **asdict(nav),
                 "gamma_m": float(params.gamma_m),
                 "horizon_s": float(params.horizon_s),
-                "pass_bias_rad": float(params.pass_bias_rad),
+                "pass_bias_m": float(params.pass_bias_m),
+                "pass_bearing_rad": float(params.pass_bearing_rad),
                 "obstacle_radius_m": float(params.obstacle_radius_m),
                 "swept_fraction": float(params.swept_fraction),
                 "obstacle_speed_max_mps": limits.obstacle_speed_max_mps,
@@ -249,7 +252,9 @@ def from_document(doc: Any) -> ControllerFile:
     _expect(
         doc.get("version") == VERSION,
         "version",
-        f"unknown version {doc.get('version')!r}; this fuzzynav reads version {VERSION}",
+        f"unknown version {doc.get('version')!r}; this fuzzynav reads version {VERSION}"
+        + (" (version 1 files fed the OAFLC a fixed P_o bias; export the controller again)"
+           if doc.get("version") == 1 else ""),
     )
     known = {
         "format",

@@ -50,7 +50,8 @@ class ControllerLimits:
     max_turn_ratio: float = 0.95  # inner/outer ratio off the Z label, upper bound (< 1 turns) [-]
     gamma_range_m: tuple[float, float] = (0.05, 0.2)  # safety factor gamma, Eq. (10) [m]
     horizon_range_s: tuple[float, float] = (0.5, 4.0)  # collision prediction time dt [s]
-    pass_bias_range_rad: tuple[float, float] = (0.0, 0.35)  # keep-right bias of P_o [rad]
+    pass_bias_range_m: tuple[float, float] = (0.0, 0.3)  # keep-right bias of the passing side [m]
+    pass_bearing_range_rad: tuple[float, float] = (0.0, 1.2)  # least |P_o| fed ahead [rad]
     obstacle_radius_range_m: tuple[float, float] = (0.1, 1.0)  # R_o, Eq. (10) [m]
     swept_fraction_range: tuple[float, float] = (0.0, 1.0)  # kappa of the second disc [-]
 
@@ -76,10 +77,13 @@ class ControllerLimits:
             raise ValueError(
                 "limits.swept_fraction_range must be (low, high), 0 <= low <= high <= 1"
             )
-        lo, hi = self.pass_bias_range_rad
+        lo, hi = self.pass_bias_range_m
+        if not 0 <= lo <= hi:
+            raise ValueError("limits.pass_bias_range_m must be (low, high), 0 <= low <= high")
+        lo, hi = self.pass_bearing_range_rad
         if not 0 <= lo <= hi < np.pi / 2:
             raise ValueError(
-                "limits.pass_bias_range_rad must be (low, high), 0 <= low <= high < pi/2"
+                "limits.pass_bearing_range_rad must be (low, high), 0 <= low <= high < pi/2"
             )
 
 
@@ -108,7 +112,8 @@ class ControllerParams:
     # Zones (Eqs. 10-15)
     gamma_m: np.ndarray  # (P?,) safety factor [m]
     horizon_s: np.ndarray  # (P?,) collision prediction time dt [s]
-    pass_bias_rad: np.ndarray  # (P?,) an obstacle dead ahead is avoided as if this far left [rad]
+    pass_bias_m: np.ndarray  # (P?,) the closest-approach offset is read this far left [m]
+    pass_bearing_rad: np.ndarray  # (P?,) an obstacle ahead is fed at least this far aside [rad]
     obstacle_radius_m: np.ndarray  # (P?,) R_o of Eq. (10): the least radius zones assume [m]
     swept_fraction: np.ndarray  # (P?,) the second disc grows by this times R1 (0: the paper's) [-]
 
@@ -338,7 +343,10 @@ class ParamCodec:
             ),
             _box_block("gamma_m", ["zone.gamma_m"], (), *lim.gamma_range_m),
             _box_block("horizon_s", ["zone.horizon_s"], (), *lim.horizon_range_s),
-            _box_block("pass_bias_rad", ["zone.pass_bias_rad"], (), *lim.pass_bias_range_rad),
+            _box_block("pass_bias_m", ["zone.pass_bias_m"], (), *lim.pass_bias_range_m),
+            _box_block(
+                "pass_bearing_rad", ["zone.pass_bearing_rad"], (), *lim.pass_bearing_range_rad
+            ),
             _box_block(
                 "obstacle_radius_m", ["zone.obstacle_radius_m"], (), *lim.obstacle_radius_range_m
             ),

@@ -62,9 +62,11 @@ def paper_baseline() -> ControllerParams:
         oaflc_behind_axis_speed=np.array([[0.40, 0.45], [0.40, 0.50]]),
         gamma_m=np.array(0.2),  # the paper's safety factor [m]
         horizon_s=np.array(2.0),  # the paper's collision prediction time dt [s]
-        # An obstacle dead ahead is treated as 5 deg to the left, so the robot keeps right
-        # (a mirror-symmetric rule table alone would drive straight at it).
-        pass_bias_rad=np.array(np.radians(5.0)),
+        # The passing side: an obstacle that would pass within 5 cm of dead centre is passed
+        # keeping right, and one ahead is fed at least 20 deg to its side, past the +-10 deg
+        # transition of P_o (a mirror-symmetric rule table alone would drive straight at it).
+        pass_bias_m=np.array(0.05),
+        pass_bearing_rad=np.array(np.radians(20.0)),
         obstacle_radius_m=np.array(0.8),  # the paper's R_o [m]
         swept_fraction=np.array(0.0),  # the paper's zones: R2 = V dt alone
     )

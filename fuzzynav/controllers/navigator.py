@@ -1,11 +1,21 @@
 """The switch between TFLC and OAFLC (Section IV, Fig. 2), as one batched step.
 
 TFLC drives, unless an obstacle is inside the safe zone and also inside the avoiding zone; then
-OAFLC drives, fed with the nearest such obstacle. Its bearing P_o is read ``pass_bias_rad`` to
-the left: a mirror-symmetric rule table has no way to choose a side for an obstacle exactly
-ahead (both sides fire alike and the robot drives straight at it), so the navigator breaks the
-tie by the keep-right convention; the fuzzy systems themselves stay symmetric. When no obstacle
-is in both zones any longer, TFLC drives again. At the goal the wheels stop.
+OAFLC drives. When no obstacle is in both zones any longer, TFLC drives again. At the goal the
+wheels stop. Two things here go beyond the paper, which avoids one obstacle at a time and feeds
+the OAFLC the obstacle's bearing as it is:
+
+- The passing side. A mirror-symmetric rule table cannot choose a side for an obstacle nearly
+  dead ahead: both sides fire alike and the robot drives straight at it. So the navigator
+  chooses, from the relative motion: the side on which the obstacle would pass at the closest
+  approach (within the horizon dt), read ``pass_bias_m`` to the left so that a tie keeps right.
+  An obstacle in the front half is fed to the OAFLC at a bearing on that side and at least
+  ``pass_bearing_rad`` from dead ahead; behind the robot the bearing is fed as it is. A person
+  about to cross in front is thereby passed behind, and an obstacle slightly off the line is
+  passed on its wide side.
+- Several obstacles. The OAFLC is evaluated for every obstacle in both zones and the wheel
+  speeds are their average weighted by nearness (1 / clearance): between two obstacles the
+  robot goes between them, slowed by both; with one, this is the paper's OAFLC.
 """
 
 from __future__ import annotations
@@ -33,6 +43,7 @@ __all__ = [
 ]
 
 MODE_TFLC, MODE_OAFLC, MODE_ARRIVED, MODE_STOP = 0, 1, 2, 3
+_NEAR_FLOOR_M = 0.05  # clearances below this weigh as this in the blend [m]
 MODE_NAMES = ("TFLC", "OAFLC", "ARRIVED", "STOP")
 
 
@@ -50,9 +61,12 @@ class NavigatorInputs:
     """What the zones decided and what each controller is fed, before any inference."""
 
     tflc: np.ndarray  # (B, 2) error angle [rad], distance to the waypoint [m]
-    oaflc: np.ndarray | None  # (B, 3) V_o [m/s], P_o (bias applied), theta_o [rad]; None if idle
+    oaflc: np.ndarray | None  # (B, 3) V_o [m/s], P_o (passing side), theta_o [rad] of the
+    # nearest obstacle in both zones; None if no episode engages
+    oaflc_slots: np.ndarray | None  # (B, K, 3) the same for every slot (used where weight > 0)
+    weight: np.ndarray  # (B, K) blending weight of each slot [1/m], 0 outside the avoiding zone
     engaged: np.ndarray  # (B,) bool, OAFLC drives
-    obstacle: np.ndarray  # (B,) int, the slot OAFLC is fed, -1 under TFLC
+    obstacle: np.ndarray  # (B,) int, the nearest slot OAFLC is fed, -1 under TFLC
     in_safe_zone: np.ndarray  # (B, K) bool
     in_avoiding_zone: np.ndarray  # (B, K) bool
 
@@ -69,9 +83,8 @@ class FuzzyNavigator:
     oaflc: FuzzySystem
     gamma_m: np.ndarray  # (B?,) safety factor, Eq. (10) [m]
     horizon_s: np.ndarray  # (B?,) collision prediction time dt, Eqs. (11)-(14) [s]
-    pass_bias_rad: (
-        np.ndarray
-    )  # (B?,) P_o is read this far to the left: dead ahead, keep right [rad]
+    pass_bias_m: np.ndarray  # (B?,) the closest-approach offset is read this far left [m]
+    pass_bearing_rad: np.ndarray  # (B?,) least |P_o| fed for an obstacle ahead [rad]
     obstacle_speed_max_mps: float = 0.3  # V_omax, Eq. (12) [m/s]
     robot_radius_m: float = 0.2  # R_p [m]
     obstacle_radius_m: np.ndarray = 0.8  # (B?,) R_o, Eq. (10): zones assume at least this [m]
@@ -89,7 +102,8 @@ class FuzzyNavigator:
             oaflc=build_oaflc(params, limits),
             gamma_m=np.asarray(params.gamma_m, dtype=float),
             horizon_s=np.asarray(params.horizon_s, dtype=float),
-            pass_bias_rad=np.asarray(params.pass_bias_rad, dtype=float),
+            pass_bias_m=np.asarray(params.pass_bias_m, dtype=float),
+            pass_bearing_rad=np.asarray(params.pass_bearing_rad, dtype=float),
             obstacle_speed_max_mps=limits.obstacle_speed_max_mps,
             robot_radius_m=robot_radius_m,
             obstacle_radius_m=np.asarray(params.obstacle_radius_m, dtype=float),
@@ -128,17 +142,44 @@ class FuzzyNavigator:
         engaged = avoid.any(axis=1)  # (B,)
 
         clearance = np.hypot(*(obstacles.centre_xy - pose[:, None, :2]).transpose(2, 0, 1)) - radius
+        weight = np.where(avoid, 1.0 / np.maximum(clearance, _NEAR_FLOOR_M), 0.0)  # (B, K)
         nearest = np.argmin(np.where(avoid, clearance, np.inf), axis=1)  # (B,)
-        o_in = None
+        slots = o_in = None
         if engaged.any():
-            rows = np.arange(pose.shape[0])
-            o_in = oaflc_inputs(
-                pose, obstacles.centre_xy[rows, nearest], obstacles.velocity_xy[rows, nearest]
-            )
-            o_in[:, 1] += self.pass_bias_rad  # keep right of what is dead ahead
+            slots = self._oaflc_inputs(pose, robot_speed, horizon, obstacles)  # (B, K, 3)
+            o_in = slots[np.arange(pose.shape[0]), nearest]
         return NavigatorInputs(
-            tflc_inputs(pose, target_xy), o_in, engaged, np.where(engaged, nearest, -1), safe, avoid
+            tflc_inputs(pose, target_xy), o_in, slots, weight, engaged,
+            np.where(engaged, nearest, -1), safe, avoid,
         )
+
+    def _oaflc_inputs(self, pose: np.ndarray, speed_mps: np.ndarray, horizon_s: np.ndarray,
+                      obstacles: ObstacleEstimates) -> np.ndarray:
+        """(B, K, 3) V_o, P_o on the passing side, theta_o of every slot (module docstring).
+
+        ``speed_mps`` and ``horizon_s`` are (B, 1) or scalars."""
+        b, k = obstacles.valid.shape
+        o = oaflc_inputs(np.repeat(pose, k, axis=0), obstacles.centre_xy.reshape(-1, 2),
+                         obstacles.velocity_xy.reshape(-1, 2)).reshape(b, k, 3)
+        heading = pose[:, None, 2]
+        c, s = np.cos(heading), np.sin(heading)  # (B, 1)
+        rx = obstacles.centre_xy[..., 0] - pose[:, None, 0]  # (B, K) [m]
+        ry = obstacles.centre_xy[..., 1] - pose[:, None, 1]
+        ux, uy = obstacles.velocity_xy[..., 0], obstacles.velocity_xy[..., 1]
+        along, lateral = c * rx + s * ry, c * ry - s * rx  # body frame [m]
+        wx = c * ux + s * uy - speed_mps  # relative velocity, body frame [m/s]
+        wy = c * uy - s * ux
+        ww = wx * wx + wy * wy
+        t_close = np.clip(-(along * wx + lateral * wy) / np.where(ww > 0, ww, 1.0), 0.0,
+                          horizon_s)  # time of the closest approach, within dt [s]
+        bias = np.asarray(self.pass_bias_m, dtype=float)
+        side = np.where(lateral + wy * t_close + (bias[:, None] if bias.ndim else bias) >= 0,
+                        1.0, -1.0)  # +1: the obstacle passes on the left
+        least = np.asarray(self.pass_bearing_rad, dtype=float)
+        least = least[:, None] if least.ndim else least
+        p_o = o[..., 1]
+        o[..., 1] = np.where(np.abs(p_o) <= np.pi / 2, side * np.maximum(np.abs(p_o), least), p_o)
+        return o
 
     def step(
         self,
@@ -160,8 +201,12 @@ class FuzzyNavigator:
         fed = self.inputs(pose, speed_mps, target_xy, obstacles)
         engaged = fed.engaged
         wheels = evaluate(self.tflc, fed.tflc)
-        if fed.oaflc is not None:
-            wheels = np.where(engaged[:, None], evaluate(self.oaflc, fed.oaflc), wheels)
+        if fed.oaflc_slots is not None:
+            total = np.zeros_like(wheels)
+            for j in np.flatnonzero(fed.weight.any(axis=0)):  # slots some episode avoids
+                total += fed.weight[:, j, None] * evaluate(self.oaflc, fed.oaflc_slots[:, j])
+            norm = fed.weight.sum(axis=1, keepdims=True)
+            wheels = np.where(engaged[:, None], total / np.where(norm > 0, norm, 1.0), wheels)
         wheels = np.where(arrived[:, None], 0.0, wheels)
         mode = np.where(arrived, MODE_ARRIVED, np.where(engaged, MODE_OAFLC, MODE_TFLC))
         return NavigatorOutput(

@@ -8,6 +8,8 @@ avoiding zone (R2' = 0) is the disc (P, 1.2 m); a moving one's at 0.3 m/s equals
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from fuzzynav.controllers import (
@@ -48,10 +50,26 @@ def _tflc_wheels(nav: FuzzyNavigator = NAV, pose=POSE, target=TARGET) -> np.ndar
     return evaluate(nav.tflc, tflc_inputs(pose, target))
 
 
-def _oaflc_wheels(centre, velocity, nav: FuzzyNavigator = NAV, pose=POSE) -> np.ndarray:
+def _passing_input(centre, velocity, nav: FuzzyNavigator = NAV, pose=POSE, speed=SPEED):
+    """(1, 3) OAFLC inputs of one obstacle, the passing side worked out with scalars."""
+    x, y, th = (float(v) for v in pose[0])
     o = oaflc_inputs(pose, np.asarray(centre, float)[None], np.asarray(velocity, float)[None])
-    o[:, 1] += getattr(nav, "pass_bias_rad", 0.0)  # the navigator's keep-right bias of P_o
-    return evaluate(nav.oaflc, o)
+    rx, ry = centre[0] - x, centre[1] - y
+    along = math.cos(th) * rx + math.sin(th) * ry
+    lateral = -math.sin(th) * rx + math.cos(th) * ry
+    wx = math.cos(th) * velocity[0] + math.sin(th) * velocity[1] - max(float(speed[0]), 0.0)
+    wy = -math.sin(th) * velocity[0] + math.cos(th) * velocity[1]
+    t = 0.0 if wx == wy == 0 else -(along * wx + lateral * wy) / (wx * wx + wy * wy)
+    t = min(max(t, 0.0), float(nav.horizon_s))
+    side = 1.0 if lateral + wy * t + float(nav.pass_bias_m) >= 0 else -1.0
+    bearing = float(o[0, 1])
+    if abs(bearing) <= math.pi / 2:
+        o[0, 1] = side * max(abs(bearing), float(nav.pass_bearing_rad))
+    return o
+
+
+def _oaflc_wheels(centre, velocity, nav: FuzzyNavigator = NAV, pose=POSE) -> np.ndarray:
+    return evaluate(nav.oaflc, _passing_input(centre, velocity, nav, pose))
 
 
 def test_safe_but_not_avoiding_zone_keeps_tflc() -> None:
@@ -64,9 +82,10 @@ def test_safe_but_not_avoiding_zone_keeps_tflc() -> None:
     np.testing.assert_array_equal(out.wheel_speeds_mps, _tflc_wheels())
 
 
-def test_inside_both_zones_switches_to_oaflc_fed_with_the_nearest_such_obstacle() -> None:
+def test_inside_both_zones_switches_to_oaflc_fed_with_the_obstacles_in_both() -> None:
     """Slot 0 is the nearest obstacle but only in the safe zone; slots 1 and 2 are in both; slot 3
-    would be nearest of all but is not valid. OAFLC drives, fed with slot 2."""
+    would be nearest of all but is not valid. OAFLC drives on slots 1 and 2 (the blend is
+    checked below), and slot 2, the nearer, is the one reported."""
     centres = [[1.4, 0.4], [1.7, 0.0], [1.5, -0.3], [0.5, 0.0]]
     velocities = [[0.0, 0.0], [-0.3, 0.0], [-0.3, 0.0], [-0.3, 0.0]]
     obs = _obstacles(centres, velocities, valid=[True, True, True, False])
@@ -74,8 +93,12 @@ def test_inside_both_zones_switches_to_oaflc_fed_with_the_nearest_such_obstacle(
     assert out.in_safe_zone.tolist() == [[True, True, True, False]]
     assert out.in_avoiding_zone.tolist() == [[False, True, True, False]]
     assert out.mode.tolist() == [MODE_OAFLC] and out.obstacle.tolist() == [2]
-    expected = _oaflc_wheels(centres[2], velocities[2])
-    np.testing.assert_array_equal(out.wheel_speeds_mps, expected)
+    fed = NAV.inputs(POSE, SPEED, TARGET, obs)
+    assert fed.weight[0, 0] == fed.weight[0, 3] == 0 and fed.weight[0, 2] > fed.weight[0, 1] > 0
+    np.testing.assert_array_equal(fed.oaflc, _passing_input(centres[2], velocities[2]))
+    expected = (fed.weight[0, 1] * _oaflc_wheels(centres[1], velocities[1])
+                + fed.weight[0, 2] * _oaflc_wheels(centres[2], velocities[2])) / fed.weight.sum()
+    np.testing.assert_allclose(out.wheel_speeds_mps, expected, atol=1e-12)
     assert not np.allclose(expected, _tflc_wheels())
 
 
@@ -200,3 +223,65 @@ def test_swept_fraction_catches_an_obstacle_off_the_line_earlier():
         out = nav.step(*args)
         modes.append(int(out.mode[0]))
     assert modes == [MODE_TFLC, MODE_OAFLC]
+
+
+def _turn(wheels: np.ndarray) -> float:
+    """RV - LV: > 0 turns left [m/s]."""
+    return float(wheels[0, 1] - wheels[0, 0])
+
+
+def test_an_obstacle_slightly_off_the_line_is_passed_on_its_wide_side() -> None:
+    """Head-on, 10 cm to the right of the robot's line: it passes on the right, so the robot
+    turns left; 3 cm to the right, within the keep-right bias (5 cm), the robot keeps right."""
+    for lateral, turns_left in ((-0.10, True), (-0.03, False), (0.10, False)):
+        obs = _obstacles([[1.5, lateral]], [[-0.3, 0.0]], radius=0.3)
+        out = NAV.step(POSE, SPEED, TARGET, NOT_ARRIVED, obs)
+        assert out.mode.tolist() == [MODE_OAFLC]
+        assert (_turn(out.wheel_speeds_mps) > 0) == turns_left, lateral
+        fed = NAV.inputs(POSE, SPEED, TARGET, obs)
+        assert abs(fed.oaflc[0, 1]) >= float(NAV.pass_bearing_rad) - 1e-12
+
+
+def test_a_person_crossing_in_front_is_passed_behind() -> None:
+    """Ahead-left at 22 degrees and walking right across the line of a robot at 0.3 m/s: at the
+    closest approach it is on the robot's right, so the OAFLC reads it there (and the robot
+    turns left, behind it); a static obstacle at the same place reads on the left."""
+    centre, slow = [1.0, 0.4], np.array([0.3])
+    obs = _obstacles([centre, centre], [[0.0, -0.3], [0.0, 0.0]], radius=0.3)
+    fed = NAV.inputs(POSE, slow, TARGET, obs)
+    assert fed.in_avoiding_zone.tolist() == [[True, True]]
+    bearing = math.atan2(0.4, 1.0)
+    np.testing.assert_allclose(fed.oaflc_slots[0, :, 1], [-bearing, bearing], atol=1e-12)
+    for j in range(2):
+        np.testing.assert_allclose(
+            fed.oaflc_slots[:, j], _passing_input(centre, obs.velocity_xy[0, j], speed=slow),
+            atol=1e-12)
+
+
+def test_behind_the_robot_the_bearing_is_fed_as_it_is() -> None:
+    obs = _obstacles([[-0.8, 0.5]], [[0.3, -0.2]], radius=0.3)
+    fed = NAV.inputs(POSE, SPEED, TARGET, obs)
+    direct = oaflc_inputs(POSE, obs.centre_xy[:, 0], obs.velocity_xy[:, 0])
+    np.testing.assert_array_equal(fed.oaflc_slots[:, 0], direct)
+
+
+def test_two_obstacles_blend_by_nearness_and_a_mirror_pair_goes_straight_between() -> None:
+    """Each slot in both zones is evaluated and weighed by 1 / clearance (a loop here); two
+    obstacles mirrored about the robot's line give equal wheels: straight between them."""
+    centres = [[0.9, 0.6], [1.0, -0.5], [4.0, 3.0]]
+    velocities = [[0.0, 0.0], [-0.2, 0.1], [0.0, 0.0]]
+    obs = _obstacles(centres, velocities, radius=0.3)
+    out = NAV.step(POSE, SPEED, TARGET, NOT_ARRIVED, obs)
+    fed = NAV.inputs(POSE, SPEED, TARGET, obs)
+    assert fed.in_avoiding_zone.tolist() == [[True, True, False]]
+    num, den = np.zeros((1, 2)), 0.0
+    for j in range(2):
+        gap = math.hypot(*centres[j]) - max(0.3, float(NAV.obstacle_radius_m))
+        weight = 1.0 / max(gap, 0.05)
+        num += weight * _oaflc_wheels(centres[j], velocities[j])
+        den += weight
+    np.testing.assert_allclose(out.wheel_speeds_mps, num / den, atol=1e-12)
+    mirror = _obstacles([[0.9, 0.6], [0.9, -0.6]], [[0.0, 0.0], [0.0, 0.0]], radius=0.3)
+    wheels = NAV.step(POSE, SPEED, TARGET, NOT_ARRIVED, mirror).wheel_speeds_mps
+    assert NAV.step(POSE, SPEED, TARGET, NOT_ARRIVED, mirror).mode.tolist() == [MODE_OAFLC]
+    np.testing.assert_allclose(wheels[0, 0], wheels[0, 1], atol=1e-12)

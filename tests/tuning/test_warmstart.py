@@ -128,7 +128,8 @@ def test_values_out_of_range_go_to_the_nearest_bound() -> None:
         tflc_turn_ratio=np.array([1.2, 0.35, -0.1]),
         gamma_m=np.array(0.5),
         horizon_s=np.array(0.1),
-        pass_bias_rad=np.array(-1.0),
+        pass_bias_m=np.array(-1.0),
+        pass_bearing_rad=np.array(2.0),
     )
     out = project_params(raw, LIMITS)
     assert out.tflc_outer_speed[0, -1] == pytest.approx(V, abs=1e-9)
@@ -139,7 +140,8 @@ def test_values_out_of_range_go_to_the_nearest_bound() -> None:
     np.testing.assert_allclose(out.tflc_turn_ratio, [LIMITS.max_turn_ratio, 0.35, 0.0])
     assert float(out.gamma_m) == LIMITS.gamma_range_m[1]
     assert float(out.horizon_s) == LIMITS.horizon_range_s[0]
-    assert float(out.pass_bias_rad) == LIMITS.pass_bias_range_rad[0]
+    assert float(out.pass_bias_m) == LIMITS.pass_bias_range_m[0]
+    assert float(out.pass_bearing_rad) == LIMITS.pass_bearing_range_rad[1]
 
 
 def test_a_speed_run_that_falls_with_distance_pools_to_its_mean() -> None:
