@@ -28,7 +28,7 @@ from fuzzynav.controllers.oaflc import build_oaflc, oaflc_inputs
 from fuzzynav.controllers.obstacles import ObstacleEstimates
 from fuzzynav.controllers.tflc import build_tflc, tflc_inputs
 from fuzzynav.controllers.zones import hull_contains, zone_radii
-from fuzzynav.fis import FuzzySystem, evaluate
+from fuzzynav.fis import FuzzySystem, evaluate, take_rows
 from fuzzynav.params import ControllerLimits, ControllerParams
 
 __all__ = [
@@ -63,7 +63,7 @@ class NavigatorInputs:
     tflc: np.ndarray  # (B, 2) error angle [rad], distance to the waypoint [m]
     oaflc: np.ndarray | None  # (B, 3) V_o [m/s], P_o (passing side), theta_o [rad] of the
     # nearest obstacle in both zones; None if no episode engages
-    oaflc_slots: np.ndarray | None  # (B, K, 3) the same for every slot (used where weight > 0)
+    oaflc_slots: np.ndarray | None  # (B, K, 3) the same for each slot in both zones, NaN elsewhere
     weight: np.ndarray  # (B, K) blending weight of each slot [1/m], 0 outside the avoiding zone
     engaged: np.ndarray  # (B,) bool, OAFLC drives
     obstacle: np.ndarray  # (B,) int, the nearest slot OAFLC is fed, -1 under TFLC
@@ -146,39 +146,40 @@ class FuzzyNavigator:
         nearest = np.argmin(np.where(avoid, clearance, np.inf), axis=1)  # (B,)
         slots = o_in = None
         if engaged.any():
-            slots = self._oaflc_inputs(pose, robot_speed, horizon, obstacles)  # (B, K, 3)
+            rows, cols = np.nonzero(avoid)  # (N,) the pairs OAFLC is fed
+            slots = np.full((*avoid.shape, 3), np.nan)
+            slots[rows, cols] = self._oaflc_inputs(
+                pose[rows], robot_speed[rows, 0], obstacles.centre_xy[rows, cols],
+                obstacles.velocity_xy[rows, cols], rows)
             o_in = slots[np.arange(pose.shape[0]), nearest]
         return NavigatorInputs(
             tflc_inputs(pose, target_xy), o_in, slots, weight, engaged,
             np.where(engaged, nearest, -1), safe, avoid,
         )
 
-    def _oaflc_inputs(self, pose: np.ndarray, speed_mps: np.ndarray, horizon_s: np.ndarray,
-                      obstacles: ObstacleEstimates) -> np.ndarray:
-        """(B, K, 3) V_o, P_o on the passing side, theta_o of every slot (module docstring).
+    def _oaflc_inputs(self, pose: np.ndarray, speed_mps: np.ndarray, centre_xy: np.ndarray,
+                      velocity_xy: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """(N, 3) V_o, P_o on the passing side, theta_o (module docstring) of N obstacles seen
+        from (N, 3) poses at (N,) speeds; ``rows`` picks each one's controller parameters."""
 
-        ``speed_mps`` and ``horizon_s`` are (B, 1) or scalars."""
-        b, k = obstacles.valid.shape
-        o = oaflc_inputs(np.repeat(pose, k, axis=0), obstacles.centre_xy.reshape(-1, 2),
-                         obstacles.velocity_xy.reshape(-1, 2)).reshape(b, k, 3)
-        heading = pose[:, None, 2]
-        c, s = np.cos(heading), np.sin(heading)  # (B, 1)
-        rx = obstacles.centre_xy[..., 0] - pose[:, None, 0]  # (B, K) [m]
-        ry = obstacles.centre_xy[..., 1] - pose[:, None, 1]
-        ux, uy = obstacles.velocity_xy[..., 0], obstacles.velocity_xy[..., 1]
+        def per_row(value: np.ndarray) -> np.ndarray:
+            value = np.asarray(value, dtype=float)
+            return value[rows] if value.ndim else value
+
+        o = oaflc_inputs(pose, centre_xy, velocity_xy)
+        c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+        rx, ry = (centre_xy - pose[:, :2]).T  # [m]
+        ux, uy = velocity_xy.T
         along, lateral = c * rx + s * ry, c * ry - s * rx  # body frame [m]
         wx = c * ux + s * uy - speed_mps  # relative velocity, body frame [m/s]
         wy = c * uy - s * ux
         ww = wx * wx + wy * wy
         t_close = np.clip(-(along * wx + lateral * wy) / np.where(ww > 0, ww, 1.0), 0.0,
-                          horizon_s)  # time of the closest approach, within dt [s]
-        bias = np.asarray(self.pass_bias_m, dtype=float)
-        side = np.where(lateral + wy * t_close + (bias[:, None] if bias.ndim else bias) >= 0,
-                        1.0, -1.0)  # +1: the obstacle passes on the left
-        least = np.asarray(self.pass_bearing_rad, dtype=float)
-        least = least[:, None] if least.ndim else least
-        p_o = o[..., 1]
-        o[..., 1] = np.where(np.abs(p_o) <= np.pi / 2, side * np.maximum(np.abs(p_o), least), p_o)
+                          per_row(self.horizon_s))  # time of the closest approach, within dt [s]
+        side = np.where(lateral + wy * t_close + per_row(self.pass_bias_m) >= 0, 1.0, -1.0)
+        p_o = o[:, 1]  # side +1: the obstacle passes on the robot's left
+        least = per_row(self.pass_bearing_rad)
+        o[:, 1] = np.where(np.abs(p_o) <= np.pi / 2, side * np.maximum(np.abs(p_o), least), p_o)
         return o
 
     def step(
@@ -202,9 +203,11 @@ class FuzzyNavigator:
         engaged = fed.engaged
         wheels = evaluate(self.tflc, fed.tflc)
         if fed.oaflc_slots is not None:
-            total = np.zeros_like(wheels)
-            for j in np.flatnonzero(fed.weight.any(axis=0)):  # slots some episode avoids
-                total += fed.weight[:, j, None] * evaluate(self.oaflc, fed.oaflc_slots[:, j])
+            rows, cols = np.nonzero(fed.in_avoiding_zone)  # every pair in both zones at once
+            w = fed.weight[rows, cols]
+            out = w[:, None] * evaluate(take_rows(self.oaflc, rows), fed.oaflc_slots[rows, cols])
+            b = pose.shape[0]
+            total = np.stack([np.bincount(rows, out[:, i], b) for i in range(2)], axis=1)
             norm = fed.weight.sum(axis=1, keepdims=True)
             wheels = np.where(engaged[:, None], total / np.where(norm > 0, norm, 1.0), wheels)
         wheels = np.where(arrived[:, None], 0.0, wheels)

@@ -9,6 +9,7 @@ from fuzzynav.fis.system import (
     centroid,
     evaluate,
     firing_strengths,
+    take_rows,
 )
 
 __all__ = [
@@ -20,5 +21,6 @@ __all__ = [
     "evaluate",
     "firing_strengths",
     "mf_kind",
+    "take_rows",
     "trapezoid_membership",
 ]

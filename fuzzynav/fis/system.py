@@ -20,13 +20,21 @@ system's ``fallback`` value for that output, never NaN.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from fuzzynav.fis.membership import trapezoid_membership
 
-__all__ = ["FuzzySystem", "OutputVariable", "Variable", "centroid", "evaluate", "firing_strengths"]
+__all__ = [
+    "FuzzySystem",
+    "OutputVariable",
+    "Variable",
+    "centroid",
+    "evaluate",
+    "firing_strengths",
+    "take_rows",
+]
 
 AND_OPERATORS = ("product", "min")
 DEFUZZIFIERS = ("weighted_average", "centroid")
@@ -205,6 +213,20 @@ def firing_strengths(memberships: Sequence[np.ndarray], and_operator: str) -> np
     for mu in memberships[1:]:
         w = combine(w[:, :, None], mu[:, None, :]).reshape(w.shape[0], -1)  # (B, N_so_far)
     return w
+
+
+def take_rows(system: FuzzySystem, rows: np.ndarray) -> FuzzySystem:
+    """The system for a batch of inputs drawn from ``rows`` of its batch; a system shared by
+    the batch (no batch axis) is returned as it is."""
+    if np.ndim(system.consequents) == len(system.inputs) + 1:
+        return system
+    return replace(
+        system,
+        inputs=tuple(
+            replace(v, mfs=v.mfs[rows]) if np.ndim(v.mfs) == 3 else v for v in system.inputs
+        ),
+        consequents=np.asarray(system.consequents)[rows],
+    )
 
 
 def evaluate(system: FuzzySystem, x: np.ndarray) -> np.ndarray:

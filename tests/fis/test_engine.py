@@ -15,7 +15,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from fuzzynav.fis import FuzzySystem, OutputVariable, Variable, evaluate
+from fuzzynav.fis import FuzzySystem, OutputVariable, Variable, evaluate, take_rows
 
 SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -173,6 +173,23 @@ def test_weighted_average_equals_the_per_sample_per_rule_loop(
     out = evaluate(system, x)
     assert np.isfinite(out).all()
     np.testing.assert_allclose(out, _ref_evaluate(system, x), rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("batched_params", [True, False])
+def test_take_rows_evaluates_each_input_with_its_rows_parameters(batched_params: bool) -> None:
+    """Inputs drawn from rows (repeated, out of order) of a batched system equal each row's
+    own evaluation; a shared system is left as it is."""
+    rng = np.random.default_rng(3)
+    system = _random_system(rng, 6, "product", batched_params)
+    rows = np.array([4, 0, 4, 2, 5, 5, 1])
+    x = _random_inputs(rng, system, len(rows))
+    taken = take_rows(system, rows)
+    if not batched_params:
+        assert taken is system
+    out = evaluate(taken, x)
+    for i, r in enumerate(rows):
+        one = system if not batched_params else take_rows(system, np.array([r]))
+        np.testing.assert_array_equal(out[i], evaluate(one, x[i : i + 1])[0])
 
 
 @SETTINGS
