@@ -246,21 +246,28 @@ def _detect(ranges, angles, ca, sa, pose, range_min, range_max, max_gap, break_d
         x0, y0, th = pose[b, 0], pose[b, 1], pose[b, 2]
         ct, st = math.cos(th), math.sin(th)
         n_ok = 0
-        for i in range(n):  # Steps 1-2: returns, each linked to the previous one
+        for i in range(n):  # Step 1: the returns, compacted without a branch
             r = ranges[b, i]
-            if not (math.isfinite(r) and r >= range_min and r < range_max):
-                continue
             beam[n_ok] = i
             px[n_ok] = x0 + r * (ca[b, i] * ct - sa[b, i] * st)  # rotated body-frame direction
             py[n_ok] = y0 + r * (sa[b, i] * ct + ca[b, i] * st)
             pr[n_ok] = r
             pa[n_ok] = angles[b, i]
-            if n_ok > 0:
-                j = n_ok - 1
-                start[n_ok] = not _linked(px[n_ok], py[n_ok], r, pa[n_ok], px[j], py[j], pr[j],
-                                          pa[j], i - beam[j], max_gap, max_dang, break_d,
-                                          break_f)
-            n_ok += 1
+            n_ok += (r >= range_min) & (r < range_max)  # False for nan and +-inf too
+        wrapped_all = True
+        for m in range(1, n_ok):  # Step 2: each return linked to the previous one (vectorised)
+            wrapped = pa[m] - pa[m - 1] + math.pi
+            wrapped_all &= (wrapped >= 0.0) & (wrapped < 2.0 * math.pi)
+            dang = abs(wrapped - math.pi)
+            lim = break_d + break_f * min(pr[m], pr[m - 1]) * dang
+            ex, ey = px[m] - px[m - 1], py[m] - py[m - 1]
+            start[m] = not ((beam[m] - beam[m - 1] <= max_gap + 1) & (dang <= max_dang)
+                            & (math.sqrt(ex * ex + ey * ey) <= lim))
+        if not wrapped_all:  # angle steps that need the modulo: the exact test
+            for m in range(1, n_ok):
+                j = m - 1
+                start[m] = not _linked(px[m], py[m], pr[m], pa[m], px[j], py[j], pr[j], pa[j],
+                                       beam[m] - beam[j], max_gap, max_dang, break_d, break_f)
         if n_ok > 1:  # the first return's predecessor is the last one (the ring)
             j = n_ok - 1
             start[0] = not _linked(px[0], py[0], pr[0], pa[0], px[j], py[j], pr[j], pa[j],
@@ -290,8 +297,9 @@ def _detect(ranges, angles, ca, sa, pose, range_min, range_max, max_gap, break_d
                 d2 = max(reach2, ex * ex + ey * ey)
                 if not (m == 0 or start[a] or d2 >= next2):  # the common case: same piece
                     reach2 = d2
-                    if pr[a] < near_r:
-                        near, near_r = a, pr[a]
+                    closer = pr[a] < near_r
+                    near = a if closer else near
+                    near_r = pr[a] if closer else near_r
                     continue
             new_cluster = m == n_ok or m == 0 or start[a]
             cut = new_cluster
@@ -360,8 +368,9 @@ def detect(params, ranges_m, angles, est_pose):
     """Steps 1-4 of ``fuzzynav.sim.perception`` compiled: (centre, radius, range, structure,
     valid) arrays of ``Detections``.
 
-    One pass over the beams finds and links the returns, one pass around the ring cuts clusters
-    into pieces and keeps the K nearest; nothing is allocated per episode."""
+    One pass over the beams compacts the returns (without a branch), one vectorised pass links
+    each to the previous one, one pass around the ring cuts clusters into pieces and keeps the
+    K nearest; nothing is allocated per episode."""
     batch, n_beams = ranges_m.shape
     k = int(params.n_slots)
     out = (np.empty((batch, k, 2)), np.empty((batch, k)), np.empty((batch, k)),

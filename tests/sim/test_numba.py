@@ -131,6 +131,30 @@ def test_numba_detect_equals_numpy(n_beams, gap):
 
 
 @needs_numba
+def test_numba_detect_wrapped_angles_equals_numpy():
+    """Per-episode beam angles that wrap past 2 pi inside the scan (the link test's modulo)."""
+    lidar = LidarParams(n_beams=400, dropout_prob=0.05)
+    params = PerceptionParams(n_slots=8)
+    rng = np.random.default_rng(1)
+    pose, *rest = _warehouse_scene(seed=1)
+    angles = beam_angles(lidar)
+    ranges = scan(lidar, cast_rays(pose, angles, *rest, backend="numpy"), rng)
+    shift = np.linspace(1.0, 5.0, pose.shape[0])[:, None]  # (B, 1) [rad]
+    ranges = np.stack([np.roll(r, -int(round(s / (2 * np.pi) * 400))) for r, s in
+                       zip(ranges, shift[:, 0], strict=True)])
+    wrapped = (angles[None, :] + shift) % (2 * np.pi)  # (B, R), a jump of -2 pi in each row
+    est = pose + rng.normal(0.0, 0.02, pose.shape)
+    ref = detect(params, ranges, wrapped, est, backend="numpy")
+    fast = detect(params, ranges, wrapped, est, backend="numba")
+    assert ref.valid.any()
+    for name in ("valid", "structure"):
+        assert np.array_equal(getattr(fast, name), getattr(ref, name)), name
+    for name in ("centre_xy", "radius_m", "range_m"):
+        np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), rtol=0, atol=1e-12,
+                                   err_msg=name)
+
+
+@needs_numba
 def test_numba_detect_breaks_ties_in_scan_order():
     """A noiseless symmetric room: pieces at exactly equal ranges keep the reference's order."""
     lidar = LidarParams(n_beams=400)
