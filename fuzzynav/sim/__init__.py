@@ -11,7 +11,7 @@ from fuzzynav.sim.kinematics import (
     euler_step,
     limit_wheel_speeds,
 )
-from fuzzynav.sim.lidar import beam_angles, cast_rays, scan
+from fuzzynav.sim.lidar import beam_angles, cast_rays, scan, sense
 from fuzzynav.sim.metrics import EpisodeMetrics, clearance, route_length
 from fuzzynav.sim.obstacles import ObstacleState, obstacle_state
 from fuzzynav.sim.perception import PerceptionParams, TrackState, perceive
@@ -71,6 +71,7 @@ __all__ = [
     "rollout",
     "route_length",
     "scan",
+    "sense",
     "stack_worlds",
     "step",
     "take_episodes",

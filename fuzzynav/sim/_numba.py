@@ -14,7 +14,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["associate", "cast_rays", "clearance", "detect", "obstacle_state", "scan"]
+__all__ = ["associate", "cast_rays", "clearance", "detect", "obstacle_state", "scan", "sense"]
 
 _INSIDE_MARGIN = 1e-9  # as fuzzynav.sim.lidar._INSIDE_MARGIN
 
@@ -99,74 +99,100 @@ def _quad_turn(walls, wall_valid, b, q) -> float:
     return 1.0 if left == 4 else (-1.0 if right == 4 else 0.0)
 
 
+@numba.njit(cache=True, inline="always")
+def _limit_row(best, error, range_min, range_max):
+    """One scan in place: exact ranges plus the error, then the range limits."""
+    for i in range(best.shape[0]):
+        r = best[i] + error[i]
+        best[i] = np.inf if r >= range_max else (-np.inf if r < range_min else r)
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _cast_episode(b, pose, ca, sa, even, walls, wall_valid, centre_xy, radius_m, active, best, dx,
+                  dy, num_t, back):
+    """Episode b's exact ranges into ``best`` (R,); dx, dy, num_t, back are scratch."""
+    n_beams, n_walls = best.shape[0], walls.shape[1]
+    step = 2.0 * math.pi / max(n_beams, 1)
+    ox, oy, th = pose[b, 0], pose[b, 1], pose[b, 2]
+    ct, st = math.cos(th), math.sin(th)
+    for i in range(n_beams):
+        dx[i] = ca[i] * ct - sa[i] * st
+        dy[i] = sa[i] * ct + ca[i] * st
+        best[i] = np.inf
+    for s in range(n_walls):  # a' x e, with a' = a - o; its sign: the side o is on
+        num_t[s] = ((walls[b, s, 0, 0] - ox) * (walls[b, s, 1, 1] - walls[b, s, 0, 1])
+                    - (walls[b, s, 0, 1] - oy) * (walls[b, s, 1, 0] - walls[b, s, 0, 0]))
+        back[s] = False
+    for q in range(0, n_walls - 3, 4):  # back faces of the closed quads the sensor is out of
+        turn = _quad_turn(walls, wall_valid, b, q)
+        if turn != 0.0:
+            outside = False
+            for f in range(q, q + 4):
+                outside |= turn * num_t[f] < 0
+            for f in range(q, q + 4):
+                back[f] = outside and turn * num_t[f] > 0
+    for s in range(n_walls):
+        if not wall_valid[b, s] or back[s]:
+            continue
+        ax = walls[b, s, 0, 0] - ox
+        ay = walls[b, s, 0, 1] - oy
+        bx = walls[b, s, 1, 0] - ox
+        by = walls[b, s, 1, 1] - oy
+        b0 = _bearing(ay, ax) - th
+        span = (_bearing(by, bx) - th - b0 + math.pi) % (2.0 * math.pi) - math.pi
+        full = (abs(span) > math.pi - 1e-6 or _near_zero(ax, ay) or _near_zero(bx, by)
+                or not even)
+        start, count = _window(min(b0, b0 + span) / step, max(b0, b0 + span) / step, full,
+                               n_beams)
+        ex = walls[b, s, 1, 0] - walls[b, s, 0, 0]
+        ey = walls[b, s, 1, 1] - walls[b, s, 0, 1]
+        first = start % n_beams
+        end = min(first + count, n_beams)
+        wrap = max(first + count - n_beams, 0)  # the window's part past the last beam
+        _hit_segment(dx[first:end], dy[first:end], best[first:end], ax, ay, ex, ey,
+                     num_t[s])
+        _hit_segment(dx[:wrap], dy[:wrap], best[:wrap], ax, ay, ex, ey, num_t[s])
+    for k in range(centre_xy.shape[1]):
+        if not active[b, k]:
+            continue
+        fx = centre_xy[b, k, 0] - ox
+        fy = centre_xy[b, k, 1] - oy
+        r = radius_m[b, k]
+        r2 = r ** 2
+        d2 = fx * fx + fy * fy
+        half_width = math.asin(min(r / math.sqrt(d2), 1.0)) if d2 > 0 else math.pi
+        bearing = _bearing(fy, fx) - th
+        full = d2 <= r2 * (1.0 + _INSIDE_MARGIN) or not even
+        start, count = _window((bearing - half_width) / step, (bearing + half_width) / step,
+                               full, n_beams)
+        first = start % n_beams
+        end = min(first + count, n_beams)
+        wrap = max(first + count - n_beams, 0)
+        _hit_disc(dx[first:end], dy[first:end], best[first:end], fx, fy, r2)
+        _hit_disc(dx[:wrap], dy[:wrap], best[:wrap], fx, fy, r2)
+
+
 @numba.njit(cache=True, error_model="numpy")
 def _cast(pose, ca, sa, even, walls, wall_valid, centre_xy, radius_m, active, out):
-    batch, n_beams = out.shape
-    n_walls = walls.shape[1]
-    step = 2.0 * math.pi / max(n_beams, 1)
-    dx = np.empty(n_beams)
-    dy = np.empty(n_beams)
-    num_t = np.empty(n_walls)
-    back = np.empty(n_walls, np.bool_)
-    for b in range(batch):
-        ox, oy, th = pose[b, 0], pose[b, 1], pose[b, 2]
-        ct, st = math.cos(th), math.sin(th)
-        best = out[b]
-        for i in range(n_beams):
-            dx[i] = ca[i] * ct - sa[i] * st
-            dy[i] = sa[i] * ct + ca[i] * st
-            best[i] = np.inf
-        for s in range(n_walls):  # a' x e, with a' = a - o; its sign: the side o is on
-            num_t[s] = ((walls[b, s, 0, 0] - ox) * (walls[b, s, 1, 1] - walls[b, s, 0, 1])
-                        - (walls[b, s, 0, 1] - oy) * (walls[b, s, 1, 0] - walls[b, s, 0, 0]))
-            back[s] = False
-        for q in range(0, n_walls - 3, 4):  # back faces of the closed quads the sensor is out of
-            turn = _quad_turn(walls, wall_valid, b, q)
-            if turn != 0.0:
-                outside = False
-                for f in range(q, q + 4):
-                    outside |= turn * num_t[f] < 0
-                for f in range(q, q + 4):
-                    back[f] = outside and turn * num_t[f] > 0
-        for s in range(n_walls):
-            if not wall_valid[b, s] or back[s]:
-                continue
-            ax = walls[b, s, 0, 0] - ox
-            ay = walls[b, s, 0, 1] - oy
-            bx = walls[b, s, 1, 0] - ox
-            by = walls[b, s, 1, 1] - oy
-            b0 = _bearing(ay, ax) - th
-            span = (_bearing(by, bx) - th - b0 + math.pi) % (2.0 * math.pi) - math.pi
-            full = (abs(span) > math.pi - 1e-6 or _near_zero(ax, ay) or _near_zero(bx, by)
-                    or not even)
-            start, count = _window(min(b0, b0 + span) / step, max(b0, b0 + span) / step, full,
-                                   n_beams)
-            ex = walls[b, s, 1, 0] - walls[b, s, 0, 0]
-            ey = walls[b, s, 1, 1] - walls[b, s, 0, 1]
-            first = start % n_beams
-            end = min(first + count, n_beams)
-            wrap = max(first + count - n_beams, 0)  # the window's part past the last beam
-            _hit_segment(dx[first:end], dy[first:end], best[first:end], ax, ay, ex, ey,
-                         num_t[s])
-            _hit_segment(dx[:wrap], dy[:wrap], best[:wrap], ax, ay, ex, ey, num_t[s])
-        for k in range(centre_xy.shape[1]):
-            if not active[b, k]:
-                continue
-            fx = centre_xy[b, k, 0] - ox
-            fy = centre_xy[b, k, 1] - oy
-            r = radius_m[b, k]
-            r2 = r ** 2
-            d2 = fx * fx + fy * fy
-            half_width = math.asin(min(r / math.sqrt(d2), 1.0)) if d2 > 0 else math.pi
-            bearing = _bearing(fy, fx) - th
-            full = d2 <= r2 * (1.0 + _INSIDE_MARGIN) or not even
-            start, count = _window((bearing - half_width) / step, (bearing + half_width) / step,
-                                   full, n_beams)
-            first = start % n_beams
-            end = min(first + count, n_beams)
-            wrap = max(first + count - n_beams, 0)
-            _hit_disc(dx[first:end], dy[first:end], best[first:end], fx, fy, r2)
-            _hit_disc(dx[:wrap], dy[:wrap], best[:wrap], fx, fy, r2)
+    n_beams, n_walls = out.shape[1], walls.shape[1]
+    dx, dy = np.empty(n_beams), np.empty(n_beams)
+    num_t, back = np.empty(n_walls), np.empty(n_walls, np.bool_)
+    for b in range(out.shape[0]):
+        _cast_episode(b, pose, ca, sa, even, walls, wall_valid, centre_xy, radius_m, active,
+                      out[b], dx, dy, num_t, back)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _sense(pose, ca, sa, even, walls, wall_valid, centre_xy, radius_m, active, error, range_min,
+           range_max, out):
+    n_beams, n_walls = out.shape[1], walls.shape[1]
+    dx, dy = np.empty(n_beams), np.empty(n_beams)
+    num_t, back = np.empty(n_walls), np.empty(n_walls, np.bool_)
+    rows = error.shape[0]
+    for b in range(out.shape[0]):  # each row scanned while it is still in cache
+        _cast_episode(b, pose, ca, sa, even, walls, wall_valid, centre_xy, radius_m, active,
+                      out[b], dx, dy, num_t, back)
+        _limit_row(out[b], error[b % rows], range_min, range_max)
 
 
 def cast_rays(pose, angles, walls, wall_valid, centre_xy, radius_m, active, even) -> np.ndarray:
@@ -178,6 +204,21 @@ def cast_rays(pose, angles, walls, wall_valid, centre_xy, radius_m, active, even
           np.ascontiguousarray(centre_xy, dtype=np.float64),
           np.ascontiguousarray(radius_m, dtype=np.float64),
           np.ascontiguousarray(active, dtype=np.bool_), out)
+    return out
+
+
+def sense(pose, angles, walls, wall_valid, centre_xy, radius_m, active, even, error, range_min_m,
+          range_max_m) -> np.ndarray:
+    """``fuzzynav.sim.lidar.sense`` compiled: the ray casting and ``scan`` after the draw (the
+    (S, R) error, episode b takes row b % S; None: no error) in one pass, each episode's row
+    cast, perturbed and limited while it is in cache. (B, R) scan [m]."""
+    out = np.empty((pose.shape[0], angles.shape[0]))
+    if error is None:
+        error = np.zeros((1, angles.shape[0]), np.float32)
+    f64, c = np.float64, np.ascontiguousarray
+    _sense(c(pose, f64), np.cos(angles), np.sin(angles), bool(even), c(walls, f64),
+           c(wall_valid, np.bool_), c(centre_xy, f64), c(radius_m, f64), c(active, np.bool_),
+           c(error).reshape(-1, angles.shape[0]), float(range_min_m), float(range_max_m), out)
     return out
 
 

@@ -30,7 +30,7 @@ from fuzzynav.robot import LidarParams
 from fuzzynav.sim.backend import resolve_backend
 from fuzzynav.sim.noise import ScenarioNoise, range_perturbation
 
-__all__ = ["beam_angles", "cast_rays", "scan"]
+__all__ = ["beam_angles", "cast_rays", "scan", "sense"]
 
 # Episodes per chunk of the numpy path: bounds the (N,) temporaries (about 1,500 candidates per
 # episode in the warehouse at 400 beams) while amortising numpy's per-call cost.
@@ -61,7 +61,7 @@ def cast_rays(pose: np.ndarray, angles: np.ndarray, walls: np.ndarray, wall_vali
     """
     angles = np.asarray(angles, dtype=float)
     n_beams = angles.shape[0]
-    even = bool(n_beams) and np.array_equal(angles, np.arange(n_beams) * (2.0 * np.pi / n_beams))
+    even = _evenly_spaced(angles)
     if resolve_backend(backend) == "numba":
         from fuzzynav.sim import _numba
 
@@ -74,6 +74,12 @@ def cast_rays(pose: np.ndarray, angles: np.ndarray, walls: np.ndarray, wall_vali
         out[sl] = _cast_chunk(pose[sl], angles, even, walls[sl], wall_valid[sl],
                               centre_xy[sl], radius_m[sl], active[sl])
     return out
+
+
+def _evenly_spaced(angles: np.ndarray) -> bool:
+    """The (R,) angles are ``beam_angles``' full turn (angular culling applies)."""
+    n_beams = angles.shape[0]
+    return bool(n_beams) and np.array_equal(angles, np.arange(n_beams) * (2.0 * np.pi / n_beams))
 
 
 def beam_directions(pose: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -209,19 +215,12 @@ def scan(params: LidarParams, exact_m: np.ndarray,
     scenario and it is broadcast over the candidates that share the scenario. Both backends
     draw the same error; the numba one adds it and applies the limits in one pass.
     """
-    std, p = params.range_noise_std_m, params.dropout_prob
-    batch, n_beams = exact_m.shape
-    if rng is None:
-        error = None
-    elif isinstance(rng, ScenarioNoise):
-        error = rng.per_scenario(partial(range_perturbation, std_m=std, dropout_prob=p),
-                                 exact_m.shape)  # (S, R), episode b takes row b % S
-    else:
-        error = range_perturbation(rng, exact_m.shape, std, p)  # (B, R); inf: dropout
+    error = _range_error(params, exact_m.shape, rng)
     if resolve_backend(backend) == "numba":
         from fuzzynav.sim import _numba
 
         return _numba.scan(exact_m, error, params.range_min_m, params.range_max_m)
+    batch, n_beams = exact_m.shape
     if error is None:
         ranges = np.array(exact_m, dtype=float)  # a copy: the limits apply in place
     else:
@@ -231,3 +230,36 @@ def scan(params: LidarParams, exact_m: np.ndarray,
         np.copyto(ranges, np.inf, where=ranges >= params.range_max_m)
         np.copyto(ranges, -np.inf, where=ranges < params.range_min_m)
     return ranges
+
+
+def sense(params: LidarParams, pose: np.ndarray, angles: np.ndarray, walls: np.ndarray,
+          wall_valid: np.ndarray, centre_xy: np.ndarray, radius_m: np.ndarray,
+          active: np.ndarray, rng: np.random.Generator | ScenarioNoise | None,
+          backend: str | None = None) -> np.ndarray:
+    """``scan(params, cast_rays(...), rng)``: the (B, R) scan [m] from the pose (arguments as
+    for :func:`cast_rays` and :func:`scan`).
+
+    The same draw and the same ranges as the two calls; the numba backend casts, perturbs and
+    limits each episode's row in one kernel while the row is in cache, and keeps no exact
+    ranges."""
+    if resolve_backend(backend) != "numba":
+        exact = cast_rays(pose, angles, walls, wall_valid, centre_xy, radius_m, active, backend)
+        return scan(params, exact, rng, backend)
+    from fuzzynav.sim import _numba
+
+    angles = np.asarray(angles, dtype=float)
+    error = _range_error(params, (pose.shape[0], angles.shape[0]), rng)
+    return _numba.sense(pose, angles, walls, wall_valid, centre_xy, radius_m, active,
+                        _evenly_spaced(angles), error, params.range_min_m, params.range_max_m)
+
+
+def _range_error(params: LidarParams, shape: tuple[int, int],
+                 rng: np.random.Generator | ScenarioNoise | None) -> np.ndarray | None:
+    """The draw of :func:`scan`: (B, R) error, or (S, R) for a ScenarioNoise (episode b takes
+    row b % S); None without an rng."""
+    std, p = params.range_noise_std_m, params.dropout_prob
+    if rng is None:
+        return None
+    if isinstance(rng, ScenarioNoise):
+        return rng.per_scenario(partial(range_perturbation, std_m=std, dropout_prob=p), shape)
+    return range_perturbation(rng, shape, std, p)  # inf: dropout

@@ -44,7 +44,7 @@ from fuzzynav.sim.kinematics import (
     euler_step,
     limit_wheel_speeds,
 )
-from fuzzynav.sim.lidar import beam_angles, cast_rays, scan
+from fuzzynav.sim.lidar import beam_angles, sense
 from fuzzynav.sim.metrics import (
     END_ARRIVED,
     END_COLLISION,
@@ -223,10 +223,9 @@ def step(config: RolloutConfig, world: World, state: SimState, policy: Policy,
     running = state.running
     obs_now = state.obstacles
     angles = beam_angles(config.lidar)
-    exact = cast_rays(state.pose, angles, world.walls, world.wall_valid, obs_now.centre_xy,
-                      obs_now.radius_m, obs_now.active, backend=config.backend)  # 1. (B, R)
-    ranges = scan(config.lidar, exact, rng if config.sensor_noise else None,
-                  backend=config.backend)
+    ranges = sense(config.lidar, state.pose, angles, world.walls, world.wall_valid,
+                   obs_now.centre_xy, obs_now.radius_m, obs_now.active,
+                   rng if config.sensor_noise else None, backend=config.backend)  # 1. (B, R)
     seen_pose = state.pose if config.oracle else state.est_pose
     tracks, perceived = perceive(config.perception, state.tracks, ranges, angles, seen_pose, t,
                                  backend=config.backend)

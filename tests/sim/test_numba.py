@@ -12,7 +12,7 @@ import pytest
 from fuzzynav.robot import LidarParams
 from fuzzynav.sim.backend import numba_available, resolve_backend
 from fuzzynav.sim.bench import bench_world
-from fuzzynav.sim.lidar import beam_angles, cast_rays, scan
+from fuzzynav.sim.lidar import beam_angles, cast_rays, scan, sense
 from fuzzynav.sim.metrics import clearance
 from fuzzynav.sim.noise import ScenarioNoise
 from fuzzynav.sim.obstacles import obstacle_state
@@ -74,6 +74,26 @@ def test_numba_scan_equals_numpy():
         ref = scan(lidar, exact, make(), backend="numpy")
         fast = scan(lidar, exact, make(), backend="numba")
         np.testing.assert_array_equal(fast, ref)
+
+@needs_numba
+@pytest.mark.parametrize("n_beams", [16, 400])
+def test_numba_sense_equals_numpy(n_beams):
+    """Ray casting and scan in one kernel: the same draw and the same scan as numpy's two calls,
+    for one generator, per-scenario noise and no noise."""
+    lidar = LidarParams(n_beams=n_beams, dropout_prob=0.05)
+    angles = beam_angles(lidar)
+    pose, *rest = _warehouse_scene(seed=2)
+    for make in (lambda: np.random.default_rng(1), lambda: ScenarioNoise([5, 6, 7], 2),
+                 lambda: None):
+        ref = scan(lidar, cast_rays(pose, angles, *rest, backend="numpy"), make(),
+                   backend="numpy")
+        fast = sense(lidar, pose, angles, *rest, make(), backend="numba")
+        assert np.array_equal(np.isinf(ref), np.isinf(fast))
+        assert np.array_equal(np.sign(ref), np.sign(fast))
+        np.testing.assert_allclose(fast[np.isfinite(ref)], ref[np.isfinite(ref)], rtol=0,
+                                   atol=1e-12)
+        assert np.array_equal(sense(lidar, pose, angles, *rest, make(), backend="numpy"), ref)
+
 
 @needs_numba
 def test_numba_cast_rays_uneven_beams_and_inside_disc():
