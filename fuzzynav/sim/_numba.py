@@ -338,9 +338,8 @@ def _detect(ranges, angles, ca, sa, pose, range_min, range_max, max_gap, break_d
                 d2 = max(reach2, ex * ex + ey * ey)
                 if not (m == 0 or start[a] or d2 >= next2):  # the common case: same piece
                     reach2 = d2
-                    closer = pr[a] < near_r
-                    near = a if closer else near
-                    near_r = pr[a] if closer else near_r
+                    near += (a - near) * (pr[a] < near_r)  # arithmetic: no branch to mispredict
+                    near_r = min(near_r, pr[a])
                     continue
             new_cluster = m == n_ok or m == 0 or start[a]
             cut = new_cluster
