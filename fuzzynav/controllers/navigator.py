@@ -27,7 +27,7 @@ import numpy as np
 from fuzzynav.controllers.oaflc import build_oaflc, oaflc_inputs
 from fuzzynav.controllers.obstacles import ObstacleEstimates
 from fuzzynav.controllers.tflc import build_tflc, tflc_inputs
-from fuzzynav.controllers.zones import hull_contains, zone_radii
+from fuzzynav.controllers.zones import along_lateral, hull_contains_along, zone_radii
 from fuzzynav.fis import FuzzySystem, evaluate, take_rows
 from fuzzynav.params import ControllerLimits, ControllerParams
 
@@ -132,13 +132,10 @@ class FuzzyNavigator:
         kappa = np.asarray(self.swept_fraction, dtype=float)
         grow = (kappa[:, None] if kappa.ndim else kappa) * r1  # (B, K) carried-forward disc
         r2 = r2 + grow
-        safe = obstacles.valid & hull_contains(
-            obstacles.centre_xy, pose[:, None, :2], heading, r1, x, r2
-        )  # Eqs. (10)-(12)
+        along, lateral = along_lateral(obstacles.centre_xy, pose[:, None, :2], heading)  # (B, K)
+        safe = obstacles.valid & hull_contains_along(along, lateral, r1, x, r2)  # Eqs. (10)-(12)
         r2_avoid = np.minimum(obstacle_speed, v_omax) * horizon + grow  # Eq. (14)
-        avoid = safe & hull_contains(
-            obstacles.centre_xy, pose[:, None, :2], heading, r1, x, r2_avoid
-        )
+        avoid = safe & hull_contains_along(along, lateral, r1, x, r2_avoid)
         engaged = avoid.any(axis=1)  # (B,)
 
         clearance = np.hypot(*(obstacles.centre_xy - pose[:, None, :2]).transpose(2, 0, 1)) - radius

@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["hull_contains", "hull_area", "zone_radii"]
+__all__ = ["along_lateral", "hull_area", "hull_contains", "hull_contains_along", "zone_radii"]
 
 
 def zone_radii(
@@ -68,10 +68,23 @@ def hull_contains(
     Returns:
         (...) bool.
     """
+    return hull_contains_along(*along_lateral(point_xy, centre_xy, heading_rad), r1, x, r2)
+
+
+def along_lateral(
+    point_xy: np.ndarray, centre_xy: np.ndarray, heading_rad: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(...) coordinates of points along the heading from the centre, and |across| it [m]."""
     rel = point_xy - centre_xy
     c, s = np.cos(heading_rad), np.sin(heading_rad)
-    along = rel[..., 0] * c + rel[..., 1] * s  # coordinate along the heading
-    lateral = np.abs(-rel[..., 0] * s + rel[..., 1] * c)
+    return rel[..., 0] * c + rel[..., 1] * s, np.abs(rel[..., 1] * c - rel[..., 0] * s)
+
+
+def hull_contains_along(
+    along: np.ndarray, lateral: np.ndarray, r1: np.ndarray, x: np.ndarray, r2: np.ndarray
+) -> np.ndarray:
+    """:func:`hull_contains` for points given by :func:`along_lateral` (so that several zones
+    around the same robot share them)."""
     d = r2 - r1
     x_safe = np.where(x > 0, x, 1.0)
     kappa = np.clip(d / x_safe, -1.0, 1.0)
