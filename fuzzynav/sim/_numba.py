@@ -384,7 +384,8 @@ def _detect(ranges, angles, ca, sa, pose, range_min, range_max, max_gap, break_d
                 near = q_near[g]
                 rho = pr[near]
                 ia, ib = q_first[g], q_last[g]
-                h = 0.5 * math.hypot(px[ib] - px[ia], py[ib] - py[ia]) + 0.5 * rho * step
+                chord_x, chord_y = px[ib] - px[ia], py[ib] - py[ia]
+                h = 0.5 * math.sqrt(chord_x * chord_x + chord_y * chord_y) + 0.5 * rho * step
                 rad = min(max(h, min_r), max_r)
                 for _ in range(3):
                     rad = h * (rho + rad) / math.sqrt(rho * rho + 2.0 * rho * rad)
@@ -515,7 +516,7 @@ def _associate(t, c_old, v_old, p_old, t_old, n_old, valid_old, det_c, det_r, de
                 vx = v_old[b, ti, 0] + gain_v * ix
                 vy = v_old[b, ti, 1] + gain_v * iy
                 pp, pv, vv = (1.0 - gain_p) * p_pp, (1.0 - gain_p) * p_pv, p_vv - gain_v * p_pv
-                scale = min(1.0, max_speed / max(math.hypot(vx, vy), 1e-300))
+                scale = min(1.0, max_speed / max(math.sqrt(vx * vx + vy * vy), 1e-300))
                 vx, vy = vx * scale, vy * scale
             out_c[b, slot, 0] = cx
             out_c[b, slot, 1] = cy
@@ -571,7 +572,7 @@ def _obstacles(t_s, start_xy, velocity_xy, kind, t_appear, patrol_xy, n_patrol, 
                     q = (p + 1) % n
                     ex = patrol_xy[b, o, q, 0] - patrol_xy[b, o, p, 0]
                     ey = patrol_xy[b, o, q, 1] - patrol_xy[b, o, p, 1]
-                    length[p] = math.hypot(ex, ey) if p < n else 0.0
+                    length[p] = math.sqrt(ex * ex + ey * ey) if p < n else 0.0
                     total += length[p]
                     end[p] = total
                 s = (speed[b, o] * elapsed) % total if total > 0 else 0.0
@@ -614,19 +615,22 @@ def obstacle_state(obstacles, t_s, kind_cv, kind_patrol):
 def _clearance(walls, wall_valid, centre_xy, radius_m, active, xy, robot_radius_m, out):
     for b in range(xy.shape[0]):
         x, y = xy[b, 0], xy[b, 1]
-        gap_w = np.inf
+        gap2_w = np.inf  # the least square distance; its sqrt is the least distance exactly
         for s in range(walls.shape[1]):
             ax, ay = walls[b, s, 0, 0], walls[b, s, 0, 1]
             ex, ey = walls[b, s, 1, 0] - ax, walls[b, s, 1, 1] - ay
             rx, ry = x - ax, y - ay
             ee = ex * ex + ey * ey
             u = min(max((rx * ex + ry * ey) / (ee if ee > 0 else 1.0), 0.0), 1.0)
-            g = math.hypot(rx - u * ex, ry - u * ey)
-            if wall_valid[b, s] and g < gap_w:
-                gap_w = g
+            gx, gy = rx - u * ex, ry - u * ey
+            g2 = gx * gx + gy * gy
+            if wall_valid[b, s] and g2 < gap2_w:
+                gap2_w = g2
+        gap_w = math.sqrt(gap2_w)
         gap_o = np.inf
         for o in range(centre_xy.shape[1]):
-            g = math.hypot(x - centre_xy[b, o, 0], y - centre_xy[b, o, 1]) - radius_m[b, o]
+            dx, dy = x - centre_xy[b, o, 0], y - centre_xy[b, o, 1]
+            g = math.sqrt(dx * dx + dy * dy) - radius_m[b, o]
             if active[b, o] and g < gap_o:
                 gap_o = g
         out[b] = min(gap_w, gap_o) - robot_radius_m

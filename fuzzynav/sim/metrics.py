@@ -49,10 +49,13 @@ def clearance(world: World, obstacles: ObstacleState, xy: np.ndarray,
     rel = xy[:, None, :] - a
     ee = np.sum(e * e, axis=-1)
     u = np.clip(np.sum(rel * e, axis=-1) / np.where(ee > 0, ee, 1.0), 0.0, 1.0)  # (B, S)
-    gap_w = np.hypot(*np.moveaxis(rel - u[..., None] * e, -1, 0))
-    gap_w = np.where(world.wall_valid, gap_w, np.inf).min(axis=1, initial=np.inf)
+    # Distances as sqrt(x^2 + y^2), not hypot (a fraction of libm's cost, the same in the numba
+    # kernel); the walls' as one sqrt of the least square (sqrt is monotone: exactly the least).
+    g = rel - u[..., None] * e  # (B, S, 2) from the nearest point of each segment [m]
+    gap_w = np.sqrt(np.where(world.wall_valid, g[..., 0] ** 2 + g[..., 1] ** 2, np.inf).min(
+        axis=1, initial=np.inf))
     d = xy[:, None, :] - obstacles.centre_xy
-    gap_o = np.hypot(d[..., 0], d[..., 1]) - obstacles.radius_m
+    gap_o = np.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2) - obstacles.radius_m
     gap_o = np.where(obstacles.active, gap_o, np.inf).min(axis=1, initial=np.inf)
     return np.minimum(gap_w, gap_o) - robot_radius_m
 

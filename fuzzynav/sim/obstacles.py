@@ -67,7 +67,7 @@ def _patrol(obstacles: Obstacles, elapsed_s: np.ndarray) -> tuple[np.ndarray, np
     nxt_xy = np.take_along_axis(pts, nxt[..., None], axis=2)  # (B, K, P, 2)
     seg = nxt_xy - pts  # (B, K, P, 2)
     in_use = idx[None, None, :] < n[..., None]  # (B, K, P)
-    length = np.where(in_use, np.hypot(seg[..., 0], seg[..., 1]), 0.0)  # (B, K, P) [m]
+    length = np.where(in_use, np.sqrt(seg[..., 0] ** 2 + seg[..., 1] ** 2), 0.0)  # (B, K, P) [m]
     end = np.cumsum(length, axis=2)  # (B, K, P) arc length at each segment's end [m]
     perimeter = end[..., -1]  # (B, K) [m]
     safe_perimeter = np.where(perimeter > 0, perimeter, 1.0)

@@ -250,7 +250,8 @@ def detect(params: PerceptionParams, ranges_m: np.ndarray, angles_rad: np.ndarra
     near = np.minimum.reduceat(np.where(fr == rho[piece], idx, n), p_first)  # (Q,)
     ex0, ey0 = est_pose[ep[near], 0], est_pose[ep[near], 1]  # sensor position
     ux, uy = (fx[near] - ex0) / rho, (fy[near] - ey0) / rho
-    h = 0.5 * np.hypot(fx[p_last] - fx[p_first], fy[p_last] - fy[p_first]) + 0.5 * rho * step
+    chord_x, chord_y = fx[p_last] - fx[p_first], fy[p_last] - fy[p_first]  # (Q,) [m]
+    h = 0.5 * np.sqrt(chord_x * chord_x + chord_y * chord_y) + 0.5 * rho * step
     rad = np.clip(h, params.min_radius_m, params.max_radius_m)
     for _ in range(3):
         rad = h * (rho + rad) / np.sqrt(rho * rho + 2.0 * rho * rad)
@@ -349,7 +350,7 @@ def _associate_numpy(params: PerceptionParams, state: TrackState, det: Detection
     v = old_v + gain_v[..., None] * innov
     p_new = np.stack([(1.0 - gain_p) * p_pp, (1.0 - gain_p) * p_pv, p_vv - gain_v * p_pv],
                      axis=-1)
-    speed = np.hypot(v[..., 0], v[..., 1])
+    speed = np.sqrt(v[..., 0] * v[..., 0] + v[..., 1] * v[..., 1])
     v = v * np.minimum(1.0, params.max_speed_mps / np.maximum(speed, 1e-300))[..., None]
     keep = matched & ~det.structure  # (B, K dets) filtered tracks
     centre = np.where(keep[..., None], c_kf, det.centre_xy)
