@@ -49,6 +49,20 @@ def _bearing(y: float, x: float) -> float:
 
 
 @numba.njit(cache=True, inline="always")
+def _mod_2pi(x: float) -> float:
+    """x % (2 pi) as Python and numpy compute it, without the call for x in [-2 pi, 4 pi):
+    fmod is x - 2 pi there (exact), or x itself, to which a negative x adds 2 pi (rounded)."""
+    m = 2.0 * math.pi
+    if 0.0 <= x < m:
+        return x
+    if m <= x < 2.0 * m:
+        return x - m
+    if -m <= x < 0.0:
+        return x + m
+    return x % m
+
+
+@numba.njit(cache=True, inline="always")
 def _near_zero(x: float, y: float) -> bool:
     """hypot(x, y) < 1e-9, with the hypot only when both components are that small."""
     return abs(x) < 1e-9 and abs(y) < 1e-9 and math.hypot(x, y) < 1e-9
@@ -139,7 +153,7 @@ def _cast_episode(b, pose, ca, sa, even, walls, wall_valid, centre_xy, radius_m,
         bx = walls[b, s, 1, 0] - ox
         by = walls[b, s, 1, 1] - oy
         b0 = _bearing(ay, ax) - th
-        span = (_bearing(by, bx) - th - b0 + math.pi) % (2.0 * math.pi) - math.pi
+        span = _mod_2pi(_bearing(by, bx) - th - b0 + math.pi) - math.pi
         full = (abs(span) > math.pi - 1e-6 or _near_zero(ax, ay) or _near_zero(bx, by)
                 or not even)
         start, count = _window(min(b0, b0 + span) / step, max(b0, b0 + span) / step, full,
