@@ -63,6 +63,17 @@ def _mod_2pi(x: float) -> float:
 
 
 @numba.njit(cache=True, inline="always")
+def _ring_index(i: int, n: int) -> int:
+    """i % n for n > 0, without the integer division for i in [-n, 2 n) (a window's first
+    beam, but for headings of many turns)."""
+    if i < -n or i >= 2 * n:
+        return i % n
+    if i < 0:
+        return i + n
+    return i - n if i >= n else i
+
+
+@numba.njit(cache=True, inline="always")
 def _near_zero(x: float, y: float) -> bool:
     """hypot(x, y) < 1e-9, with the hypot only when both components are that small."""
     return abs(x) < 1e-9 and abs(y) < 1e-9 and math.hypot(x, y) < 1e-9
@@ -160,7 +171,7 @@ def _cast_episode(b, pose, ca, sa, even, walls, wall_valid, centre_xy, radius_m,
                                n_beams)
         ex = walls[b, s, 1, 0] - walls[b, s, 0, 0]
         ey = walls[b, s, 1, 1] - walls[b, s, 0, 1]
-        first = start % n_beams
+        first = _ring_index(start, n_beams)
         end = min(first + count, n_beams)
         wrap = max(first + count - n_beams, 0)  # the window's part past the last beam
         _hit_segment(dx[first:end], dy[first:end], best[first:end], ax, ay, ex, ey,
@@ -179,7 +190,7 @@ def _cast_episode(b, pose, ca, sa, even, walls, wall_valid, centre_xy, radius_m,
         full = d2 <= r2 * (1.0 + _INSIDE_MARGIN) or not even
         start, count = _window((bearing - half_width) / step, (bearing + half_width) / step,
                                full, n_beams)
-        first = start % n_beams
+        first = _ring_index(start, n_beams)
         end = min(first + count, n_beams)
         wrap = max(first + count - n_beams, 0)
         _hit_disc(dx[first:end], dy[first:end], best[first:end], fx, fy, r2)

@@ -48,6 +48,18 @@ def test_numba_cast_rays_equals_numpy(n_beams):
 
 
 @needs_numba
+def test_numba_cast_rays_headings_of_many_turns():
+    """Beam windows of a heading far outside (-pi, pi] (the first beam's wrap)."""
+    angles = beam_angles(LidarParams(n_beams=400))
+    pose, *rest = _warehouse_scene(seed=4)
+    pose[:, 2] += np.array([-40.0, -7.0, 9.0, 30.0, 1e4, -3e5])  # [rad]
+    ref = cast_rays(pose, angles, *rest, backend="numpy")
+    fast = cast_rays(pose, angles, *rest, backend="numba")
+    assert np.array_equal(np.isinf(ref), np.isinf(fast))
+    np.testing.assert_allclose(fast[np.isfinite(ref)], ref[np.isfinite(ref)], rtol=0, atol=1e-12)
+
+
+@needs_numba
 def test_numba_cast_rays_culls_as_numpy():
     """Racks clockwise and counter-clockwise, seen from outside and from inside one."""
     rects = np.array([[-6.0, -5.0, 7.0, 6.0], [1.0, -1.0, 2.0, 1.0], [-3.0, 2.0, -1.0, 3.0]])
