@@ -594,7 +594,7 @@ def _obstacles(t_s, start_xy, velocity_xy, kind, t_appear, patrol_xy, n_patrol, 
                 n = max(n_patrol[b, o], 1)
                 total = 0.0
                 for p in range(n_pts):
-                    q = (p + 1) % n
+                    q = p + 1 if p + 1 < n else 0  # (p + 1) % n where it matters, p < n
                     ex = patrol_xy[b, o, q, 0] - patrol_xy[b, o, p, 0]
                     ey = patrol_xy[b, o, q, 1] - patrol_xy[b, o, p, 1]
                     length[p] = math.sqrt(ex * ex + ey * ey) if p < n else 0.0
@@ -606,7 +606,7 @@ def _obstacles(t_s, start_xy, velocity_xy, kind, t_appear, patrol_xy, n_patrol, 
                     if end[p] <= s:
                         j += 1
                 j = min(j, n - 1)
-                q = (j + 1) % n
+                q = j + 1 if j + 1 < n else 0  # (j + 1) % n, j < n
                 dx = patrol_xy[b, o, q, 0] - patrol_xy[b, o, j, 0]
                 dy = patrol_xy[b, o, q, 1] - patrol_xy[b, o, j, 1]
                 seg = length[j]
