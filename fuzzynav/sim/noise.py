@@ -59,7 +59,7 @@ def gaussian_f32(rng: np.random.Generator, n: int, std: float) -> np.ndarray:
     |z| by sqrt(-2 ln 2^-24) = 5.8 std (a tail of probability 8e-9 is cut).
     """
     h = (n + 1) // 2
-    u = rng.random(2 * h, dtype=np.float32)
+    u = rng.random(2 * h, dtype=np.float32)  # becomes the draws, in place
     radius = u[:h]
     np.subtract(np.float32(1.0), radius, out=radius)  # (0, 1]: 1 - u is exact in float32
     np.log(radius, out=radius)
@@ -67,12 +67,11 @@ def gaussian_f32(rng: np.random.Generator, n: int, std: float) -> np.ndarray:
     np.sqrt(radius, out=radius)
     angle = u[h:]
     angle *= np.float32(2.0 * math.pi)
-    out = np.empty(2 * h, np.float32)
-    np.cos(angle, out=out[:h])
-    np.sin(angle, out=out[h:])
-    out[:h] *= radius
-    out[h:] *= radius
-    return out[:n]
+    cos = np.cos(angle)  # (h,)
+    np.sin(angle, out=angle)
+    angle *= radius  # draws h .. 2 h - 1: radius sin
+    radius *= cos  # draws 0 .. h - 1: radius cos (float32 products commute exactly)
+    return u[:n]
 
 
 def range_perturbation(rng: np.random.Generator, shape: tuple[int, ...], std_m: float,
