@@ -462,6 +462,7 @@ def _associate(t, c_old, v_old, p_old, t_old, n_old, valid_old, det_c, det_r, de
     track_of_det = np.empty(k, np.int64)
     taken = np.empty(k, np.bool_)
     free = np.empty(k, np.int64)
+    gate2 = gate_m * gate_m * (1.0 + 1e-9)  # sqrt(d2) <= gate_m implies d2 <= gate2
     for b in range(batch):
         n_pairs = 0
         for ti in range(k):  # Step 5: gated distances from the predicted centres
@@ -474,7 +475,10 @@ def _associate(t, c_old, v_old, p_old, t_old, n_old, valid_old, det_c, det_r, de
                 if not det_v[b, di]:
                     continue
                 ex, ey = pred_x - det_c[b, di, 0], pred_y - det_c[b, di, 1]
-                d = math.sqrt(ex * ex + ey * ey)
+                d2 = ex * ex + ey * ey
+                if not d2 <= gate2:  # surely outside the gate (a margin for the rounding)
+                    continue
+                d = math.sqrt(d2)
                 if d <= gate_m:  # sorted insertion; pairs come in flat order, so ties keep it
                     pos = n_pairs
                     while pos > 0 and pair_d[pos - 1] > d:
