@@ -294,11 +294,11 @@ def _detect(ranges, angles, ca, sa, pose, range_min, range_max, max_gap, break_d
     max_dang = (max_gap + 1.5) * step
     # The returns of one scan, in beam order (a ring): beam index, world point, range, angle.
     beam = np.empty(n, np.int64)
-    px = np.empty(n)
-    py = np.empty(n)
-    pr = np.empty(n)
+    px = np.empty(2 * n)  # 2 n: the ring's wrap repeated (steps 3-4)
+    py = np.empty(2 * n)
+    pr = np.empty(2 * n)
     pa = np.empty(n)
-    start = np.empty(n, np.bool_)
+    start = np.empty(2 * n, np.bool_)
     # Pieces: nearest return, first and last return, cluster; the K nearest, nearest first
     # (an insertion into K slots, no sort). Only those K get a circle: the fit does not rank.
     q_near = np.empty(n, np.int64)
@@ -348,7 +348,9 @@ def _detect(ranges, angles, ca, sa, pose, range_min, range_max, max_gap, break_d
         # Steps 3-4 in one pass around the ring from the first start: clusters, cut into pieces
         # of at most 2 max_r from the cluster's first point; the K nearest pieces are kept.
         # The reach is tracked squared: sqrt is monotone, so sqrt(max d^2) is max d exactly,
-        # and the piece number is only recomputed near the next multiple of 2 max_r.
+        # and the piece number is only recomputed near the next multiple of 2 max_r. The
+        # returns before the first start are repeated after the last one, so the pass runs
+        # over indices first .. first + n_ok - 1 without wrapping (piece ends may lie there).
         n_q = 0
         n_top = 0
         n_c = -1
@@ -356,12 +358,17 @@ def _detect(ranges, angles, ca, sa, pose, range_min, range_max, max_gap, break_d
         num_prev = 0.0
         p0 = near = 0
         near_r = 0.0
+        if n_ok > 0:
+            start[first] = True  # a ring of linked returns is one cluster from return 0
+        for m in range(first):  # the returns before the first start, again after the last
+            px[n_ok + m], py[n_ok + m], pr[n_ok + m] = px[m], py[m], pr[m]
+            start[n_ok + m] = start[m]
         for m in range(n_ok + 1):
-            a = first + m if first + m < n_ok else first + m - n_ok
+            a = first + m  # in the repeated range past n_ok: no wrap in the loop
             if m < n_ok:
                 ex, ey = px[a] - fx, py[a] - fy
                 d2 = max(reach2, ex * ex + ey * ey)
-                if not (m == 0 or start[a] or d2 >= next2):  # the common case: same piece
+                if not (start[a] or d2 >= next2):  # the common case: same piece
                     reach2 = d2
                     near += (a - near) * (pr[a] < near_r)  # arithmetic: no branch to mispredict
                     near_r = min(near_r, pr[a])
@@ -386,7 +393,7 @@ def _detect(ranges, angles, ca, sa, pose, range_min, range_max, max_gap, break_d
                     n_top = min(n_top + 1, k_slots)
                 q_near[n_q] = near
                 q_first[n_q] = p0
-                q_last[n_q] = a - 1 if a > 0 else n_ok - 1
+                q_last[n_q] = a - 1
                 q_cluster[n_q] = n_c
                 n_q += 1
             if new_cluster and m > 0:

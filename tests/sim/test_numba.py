@@ -187,6 +187,27 @@ def test_numba_detect_wrapped_angles_equals_numpy():
 
 
 @needs_numba
+def test_numba_detect_ring_without_a_start_equals_numpy():
+    """Every return linked to its predecessor all the way round (a circle about the sensor):
+    one cluster from return 0, with and without a gap to bridge."""
+    lidar = LidarParams(n_beams=64)
+    angles = beam_angles(lidar)
+    ranges = np.full((3, 64), 2.0)
+    ranges[1, 5] = np.inf  # a bridged dropout
+    ranges[2, 0] = np.inf  # ... at beam 0
+    pose = np.array([[0.0, 0.0, 0.0], [1.0, -1.0, 0.5], [0.0, 2.0, -2.0]])
+    params = PerceptionParams(n_slots=4)
+    ref = detect(params, ranges, angles, pose, backend="numpy")
+    fast = detect(params, ranges, angles, pose, backend="numba")
+    assert ref.valid.all() and ref.structure.all()
+    for name in ("valid", "structure"):
+        assert np.array_equal(getattr(fast, name), getattr(ref, name)), name
+    for name in ("centre_xy", "radius_m", "range_m"):
+        np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), rtol=0, atol=1e-12,
+                                   err_msg=name)
+
+
+@needs_numba
 def test_numba_detect_breaks_ties_in_scan_order():
     """A noiseless symmetric room: pieces at exactly equal ranges keep the reference's order."""
     lidar = LidarParams(n_beams=400)
