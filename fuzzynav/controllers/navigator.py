@@ -124,7 +124,8 @@ class FuzzyNavigator:
             gamma, horizon = gamma[:, None], horizon[:, None]  # (B, 1)
         r_o = np.asarray(self.obstacle_radius_m, dtype=float)
         radius = np.maximum(obstacles.radius_m, r_o[:, None] if r_o.ndim else r_o)  # (B, K)
-        obstacle_speed = np.hypot(obstacles.velocity_xy[..., 0], obstacles.velocity_xy[..., 1])
+        vx, vy = obstacles.velocity_xy[..., 0], obstacles.velocity_xy[..., 1]
+        obstacle_speed = np.sqrt(vx * vx + vy * vy)  # (B, K) [m/s]
         v_omax = self.obstacle_speed_max_mps
         heading = pose[:, None, 2]  # (B, 1)
         robot_speed = np.maximum(speed_mps, 0.0)[:, None]
@@ -138,7 +139,7 @@ class FuzzyNavigator:
         avoid = safe & hull_contains_along(along, lateral, r1, x, r2_avoid)
         engaged = avoid.any(axis=1)  # (B,)
 
-        clearance = np.hypot(*(obstacles.centre_xy - pose[:, None, :2]).transpose(2, 0, 1)) - radius
+        clearance = np.sqrt(along * along + lateral * lateral) - radius  # (B, K) [m]
         weight = np.where(avoid, 1.0 / np.maximum(clearance, _NEAR_FLOOR_M), 0.0)  # (B, K)
         nearest = np.argmin(np.where(avoid, clearance, np.inf), axis=1)  # (B,)
         slots = o_in = None

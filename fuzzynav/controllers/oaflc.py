@@ -93,8 +93,9 @@ def oaflc_inputs(
     heading = pose[:, 2]
     dx, dy = (obstacle_xy - pose[:, :2]).T
     bearing = _wrap(np.arctan2(dy, dx) - heading)
-    speed = np.hypot(*obstacle_velocity.T)
-    direction = np.arctan2(obstacle_velocity[:, 1], obstacle_velocity[:, 0])
+    vx, vy = obstacle_velocity.T
+    speed = np.sqrt(vx * vx + vy * vy)
+    direction = np.arctan2(vy, vx)
     deflection = np.where(speed >= STATIC_SPEED_MPS, _wrap(direction - heading), -np.pi)
     return np.stack([speed, bearing, deflection], axis=1)
 

@@ -67,4 +67,4 @@ def tflc_inputs(pose: np.ndarray, target_xy: np.ndarray) -> np.ndarray:
     """
     dx, dy = (target_xy - pose[:, :2]).T
     error = np.mod(np.arctan2(dy, dx) - pose[:, 2] + np.pi, 2 * np.pi) - np.pi
-    return np.stack([error, np.hypot(dx, dy)], axis=1)
+    return np.stack([error, np.sqrt(dx * dx + dy * dy)], axis=1)

@@ -93,7 +93,8 @@ def hull_contains_along(
     lam = (along + kappa * lateral / np.sqrt(np.maximum(1.0 - kappa**2, 1e-300))) / x_safe
     lam = np.clip(lam, 0.0, 1.0)
     lam = np.where(nested, np.asarray(d > 0, dtype=float), lam)  # nested: the larger disc alone
-    gap = np.hypot(along - lam * x, lateral) - (r1 + lam * d)
+    da = along - lam * x
+    gap = np.sqrt(da * da + lateral * lateral) - (r1 + lam * d)
     return gap <= 0.0
 
 
