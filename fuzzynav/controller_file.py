@@ -37,7 +37,9 @@ FORMAT = "fuzzynav-controller"
 VERSION = 2
 _POINTS_OF_KIND = {"triangle": 3, "trapezoid": 4, "left_shoulder": 2, "right_shoulder": 2}
 _TOL = 1e-9  # slack of the numerical invariant checks [m/s]
-_MAY_BE_ZERO = ("pass_bias_m", "pass_bearing_rad", "swept_fraction")  # navigation, may be 0
+_MAY_BE_ZERO = (  # navigation fields that may be 0
+    "pass_bias_m", "pass_bearing_rad", "swept_fraction", "brake_time_s",
+)
 
 
 class ControllerFileError(ValueError):
@@ -57,6 +59,7 @@ class NavigationParams:
     obstacle_speed_max_mps: float = 0.3  # V_omax, Eq. (12) [m/s]
     obstacle_radius_m: float = 0.8  # R_o, Eq. (10): zones assume obstacles at least this big [m]
     swept_fraction: float = 0.0  # kappa: the zones' second disc is R2 + kappa R1 (0: paper) [-]
+    brake_time_s: float = 0.0  # forward speed <= clearance ahead / this (0: no cap) [s]
 
 
 @dataclass(frozen=True)
@@ -86,6 +89,7 @@ class ControllerFile:
             robot_radius_m=self.robot.radius_m,
             obstacle_radius_m=np.asarray(nav.obstacle_radius_m),
             swept_fraction=np.asarray(nav.swept_fraction),
+            brake_time_s=np.asarray(nav.brake_time_s),
         )
 
     @staticmethod
@@ -113,6 +117,7 @@ class ControllerFile:
                 "pass_bearing_rad": float(params.pass_bearing_rad),
                 "obstacle_radius_m": float(params.obstacle_radius_m),
                 "swept_fraction": float(params.swept_fraction),
+                "brake_time_s": float(params.brake_time_s),
                 "obstacle_speed_max_mps": limits.obstacle_speed_max_mps,
             }
         )

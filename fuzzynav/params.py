@@ -52,6 +52,7 @@ class ControllerLimits:
     horizon_range_s: tuple[float, float] = (0.5, 4.0)  # collision prediction time dt [s]
     pass_bias_range_m: tuple[float, float] = (0.0, 0.3)  # keep-right bias of the passing side [m]
     pass_bearing_range_rad: tuple[float, float] = (0.0, 1.2)  # least |P_o| fed ahead [rad]
+    brake_time_range_s: tuple[float, float] = (0.0, 3.0)  # speed cap: clearance / this [s]
     obstacle_radius_range_m: tuple[float, float] = (0.1, 1.0)  # R_o, Eq. (10) [m]
     swept_fraction_range: tuple[float, float] = (0.0, 1.0)  # kappa of the second disc [-]
 
@@ -77,6 +78,9 @@ class ControllerLimits:
             raise ValueError(
                 "limits.swept_fraction_range must be (low, high), 0 <= low <= high <= 1"
             )
+        lo, hi = self.brake_time_range_s
+        if not 0 <= lo <= hi:
+            raise ValueError("limits.brake_time_range_s must be (low, high), 0 <= low <= high")
         lo, hi = self.pass_bias_range_m
         if not 0 <= lo <= hi:
             raise ValueError("limits.pass_bias_range_m must be (low, high), 0 <= low <= high")
@@ -114,6 +118,7 @@ class ControllerParams:
     horizon_s: np.ndarray  # (P?,) collision prediction time dt [s]
     pass_bias_m: np.ndarray  # (P?,) the closest-approach offset is read this far left [m]
     pass_bearing_rad: np.ndarray  # (P?,) an obstacle ahead is fed at least this far aside [rad]
+    brake_time_s: np.ndarray  # (P?,) forward speed <= clearance ahead / this (0: no cap) [s]
     obstacle_radius_m: np.ndarray  # (P?,) R_o of Eq. (10): the least radius zones assume [m]
     swept_fraction: np.ndarray  # (P?,) the second disc grows by this times R1 (0: the paper's) [-]
 
@@ -351,6 +356,7 @@ class ParamCodec:
                 "obstacle_radius_m", ["zone.obstacle_radius_m"], (), *lim.obstacle_radius_range_m
             ),
             _box_block("swept_fraction", ["zone.swept_fraction"], (), *lim.swept_fraction_range),
+            _box_block("brake_time_s", ["zone.brake_time_s"], (), *lim.brake_time_range_s),
         ]
         self._blocks = blocks
         self.names: tuple[str, ...] = tuple(n for b in blocks for n in b.names)

@@ -16,6 +16,9 @@ the OAFLC the obstacle's bearing as it is:
 - Several obstacles. The OAFLC is evaluated for every obstacle in both zones and the wheel
   speeds are their average weighted by nearness (1 / clearance): between two obstacles the
   robot goes between them, slowed by both; with one, this is the paper's OAFLC.
+- A brake. Whichever controller drives, the forward speed is capped at the clearance to the
+  nearest perceived thing ahead over ``brake_time_s`` (0: no cap, the paper's); the turning part
+  of the command is kept, so the robot can still turn away while it slows.
 """
 
 from __future__ import annotations
@@ -85,6 +88,7 @@ class FuzzyNavigator:
     horizon_s: np.ndarray  # (B?,) collision prediction time dt, Eqs. (11)-(14) [s]
     pass_bias_m: np.ndarray  # (B?,) the closest-approach offset is read this far left [m]
     pass_bearing_rad: np.ndarray  # (B?,) least |P_o| fed for an obstacle ahead [rad]
+    brake_time_s: np.ndarray = 0.0  # (B?,) forward speed <= clearance ahead / this; 0: off [s]
     obstacle_speed_max_mps: float = 0.3  # V_omax, Eq. (12) [m/s]
     robot_radius_m: float = 0.2  # R_p [m]
     obstacle_radius_m: np.ndarray = 0.8  # (B?,) R_o, Eq. (10): zones assume at least this [m]
@@ -104,6 +108,7 @@ class FuzzyNavigator:
             horizon_s=np.asarray(params.horizon_s, dtype=float),
             pass_bias_m=np.asarray(params.pass_bias_m, dtype=float),
             pass_bearing_rad=np.asarray(params.pass_bearing_rad, dtype=float),
+            brake_time_s=np.asarray(params.brake_time_s, dtype=float),
             obstacle_speed_max_mps=limits.obstacle_speed_max_mps,
             robot_radius_m=robot_radius_m,
             obstacle_radius_m=np.asarray(params.obstacle_radius_m, dtype=float),
@@ -180,6 +185,25 @@ class FuzzyNavigator:
         o[:, 1] = np.where(np.abs(p_o) <= np.pi / 2, side * np.maximum(np.abs(p_o), least), p_o)
         return o
 
+    def _brake(self, wheels: np.ndarray, pose: np.ndarray,
+               obstacles: ObstacleEstimates) -> np.ndarray:
+        """(B, 2) wheel speeds with the forward speed capped at the clearance ahead over
+        ``brake_time_s``; the turning part (R - L) / 2 is kept, so the robot can still turn away."""
+        brake = np.asarray(self.brake_time_s, dtype=float)
+        if not np.any(brake > 0):
+            return wheels
+        rel = obstacles.centre_xy - pose[:, None, :2]  # (B, K, 2) [m]
+        heading = pose[:, None, 2]
+        ahead = rel[..., 0] * np.cos(heading) + rel[..., 1] * np.sin(heading) > 0
+        gap = np.hypot(rel[..., 0], rel[..., 1]) - obstacles.radius_m - self.robot_radius_m
+        gap = np.where(obstacles.valid & ahead, gap, np.inf).min(axis=1)  # (B,) [m]
+        with np.errstate(divide="ignore", invalid="ignore"):  # brake 0: no cap
+            cap = np.where(brake > 0, np.maximum(gap, 0.0) / brake, np.inf)  # (B,) [m/s]
+        forward = 0.5 * (wheels[:, 0] + wheels[:, 1])
+        turn = 0.5 * (wheels[:, 1] - wheels[:, 0])
+        forward = np.minimum(forward, cap)
+        return np.stack([forward - turn, forward + turn], axis=1)
+
     def step(
         self,
         pose: np.ndarray,
@@ -208,6 +232,7 @@ class FuzzyNavigator:
             total = np.stack([np.bincount(rows, out[:, i], b) for i in range(2)], axis=1)
             norm = fed.weight.sum(axis=1, keepdims=True)
             wheels = np.where(engaged[:, None], total / np.where(norm > 0, norm, 1.0), wheels)
+        wheels = self._brake(wheels, pose, obstacles)
         wheels = np.where(arrived[:, None], 0.0, wheels)
         mode = np.where(arrived, MODE_ARRIVED, np.where(engaged, MODE_OAFLC, MODE_TFLC))
         return NavigatorOutput(

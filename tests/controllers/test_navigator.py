@@ -285,3 +285,25 @@ def test_two_obstacles_blend_by_nearness_and_a_mirror_pair_goes_straight_between
     wheels = NAV.step(POSE, SPEED, TARGET, NOT_ARRIVED, mirror).wheel_speeds_mps
     assert NAV.step(POSE, SPEED, TARGET, NOT_ARRIVED, mirror).mode.tolist() == [MODE_OAFLC]
     np.testing.assert_allclose(wheels[0, 0], wheels[0, 1], atol=1e-12)
+
+
+def test_the_brake_caps_the_forward_speed_at_the_clearance_ahead_and_keeps_the_turn() -> None:
+    """brake_time_s = 2 s and an obstacle 0.5 m ahead with 0.1 m clearance: forward speed at
+    most 0.05 m/s, the turning part (R - L) / 2 as without the brake; an obstacle behind or
+    the brake off changes nothing."""
+    import dataclasses
+
+    params = dataclasses.replace(paper_baseline(), brake_time_s=np.array(2.0))
+    braked = FuzzyNavigator.from_params(params, LIMITS)
+    ahead = _obstacles([[0.6, 0.3]], [[0.0, 0.0]], radius=0.3)
+    gap = math.hypot(0.6, 0.3) - 0.3 - 0.2
+    free = NAV.step(POSE, SPEED, TARGET, NOT_ARRIVED, ahead).wheel_speeds_mps
+    capped = braked.step(POSE, SPEED, TARGET, NOT_ARRIVED, ahead).wheel_speeds_mps
+    np.testing.assert_allclose(capped.mean(), min(free.mean(), gap / 2.0), atol=1e-12)
+    np.testing.assert_allclose(capped[0, 1] - capped[0, 0], free[0, 1] - free[0, 0], atol=1e-12)
+    assert capped.mean() < free.mean()
+    behind = _obstacles([[-0.6, 0.3]], [[0.0, 0.0]], radius=0.3)
+    np.testing.assert_array_equal(
+        braked.step(POSE, SPEED, TARGET, NOT_ARRIVED, behind).wheel_speeds_mps,
+        NAV.step(POSE, SPEED, TARGET, NOT_ARRIVED, behind).wheel_speeds_mps,
+    )
