@@ -20,7 +20,7 @@ import numpy as np
 
 from tuning.config import CostConfig
 
-__all__ = ["REQUIRED_METRICS", "objective_values", "scalar_cost", "summarise"]
+__all__ = ["REQUIRED_METRICS", "near_miss", "objective_values", "scalar_cost", "summarise"]
 
 REQUIRED_METRICS = ("path_ratio", "collision", "timeout")
 
@@ -32,6 +32,15 @@ def summarise(metrics: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         failed = np.asarray(metrics["collision"], bool) | np.asarray(metrics["timeout"], bool)
         out["success"] = np.mean(~failed, axis=1)
     return out
+
+
+def near_miss(clearance_m: np.ndarray, margin_m: float) -> np.ndarray:
+    """How far each episode's smallest clearance fell short of ``margin_m``, as a fraction:
+    0 at or beyond the margin, 1 at contact (and below). Collisions are rare events that a
+    generation of a few dozen scenarios mostly misses; near misses are many, and they say which
+    candidates drive close to things, so this term gives the search a signal between them."""
+    c = np.asarray(clearance_m, dtype=float)
+    return np.clip((margin_m - c) / margin_m, 0.0, 1.0)
 
 
 def scalar_cost(metrics: Mapping[str, np.ndarray], weights: CostConfig) -> np.ndarray:
@@ -46,6 +55,11 @@ def scalar_cost(metrics: Mapping[str, np.ndarray], weights: CostConfig) -> np.nd
     cost = (weights.path_ratio * mean["path_ratio"]
             + weights.collision * mean["collision"]
             + weights.timeout * mean["timeout"])
+    if weights.near_miss > 0:
+        if "clearance_m" not in metrics:
+            raise KeyError("cost.near_miss > 0 but the episode metrics lack 'clearance_m'")
+        cost = cost + weights.near_miss * np.mean(near_miss(metrics["clearance_m"],
+                                                            weights.near_miss_m), axis=1)
     if weights.smoothness > 0:
         if "smoothness" not in mean:
             raise KeyError("cost.smoothness > 0 but the episode metrics lack 'smoothness'")

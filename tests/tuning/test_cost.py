@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from tuning.config import CostConfig
-from tuning.cost import objective_values, scalar_cost, summarise
+from tuning.cost import near_miss, objective_values, scalar_cost, summarise
 
 
 def _metrics() -> dict[str, np.ndarray]:
@@ -38,3 +38,18 @@ def test_missing_metric_names_the_contract() -> None:
         scalar_cost({"path_ratio": np.ones((1, 1)), "collision": np.zeros((1, 1))}, CostConfig())
     with pytest.raises(KeyError, match="smoothness"):
         scalar_cost(_metrics(), CostConfig(smoothness=1.0))
+
+
+def test_near_miss_adds_the_mean_shortfall_below_the_margin() -> None:
+    """Clearances 0.5 and 0.3 against a 0.4 m margin: shortfalls 0 and 0.25; 0.2 twice: 0.5;
+    contact (0 or below) counts 1."""
+    m = _metrics()
+    m["path_ratio"] = np.array([[1.0, 1.2], [1.5, 1.5]])
+    base = scalar_cost(m, CostConfig())
+    cost = scalar_cost(m, CostConfig(near_miss=2.0, near_miss_m=0.4))
+    np.testing.assert_allclose(cost - base, [2.0 * 0.125, 2.0 * 0.5])
+    np.testing.assert_allclose(near_miss(np.array([-0.1, 0.0, 0.1, 0.4, 1.0]), 0.4),
+                               [1.0, 1.0, 0.75, 0.0, 0.0])
+    del m["clearance_m"]
+    with pytest.raises(KeyError, match="clearance_m"):
+        scalar_cost(m, CostConfig(near_miss=1.0))
