@@ -9,15 +9,17 @@ scenarios:
       n_people: 2
       n_forklifts: 1
       n_pallets: 2
-  train: {count: 24, seed: 0, resample: true}    # fresh scenarios each generation, shared by all
-  validation: {count: 64, seed: 1000000}         # selects the exported controller
+  train: {count: 32, seed: 0, resample: true}    # fresh scenarios each generation, shared by all
+  validation: {count: 200, seed: 1000000}        # selects the exported controller
   test: {count: 200, seed: 2000000}              # reported only
 controller:
   start: paper                 # the paper's baseline, or a path to a controller JSON
 cost:
   path_ratio: 1.0              # weight of the mean path length / route length
-  collision: 10.0              # weight of the collision rate
-  timeout: 5.0                 # weight of the timeout rate
+  collision: 20.0              # weight of the collision rate
+  timeout: 10.0                # weight of the timeout rate
+  near_miss: 1.0               # weight of the mean shortfall of the least clearance below
+  near_miss_m: 0.1             #   this [m] (0 at or beyond it, 1 at contact)
   smoothness: 0.0              # weight of the mean |jerk|; 0 leaves it out
 search:
   sampler: {type: cmaes, sigma0: 0.15}
