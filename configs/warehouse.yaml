@@ -11,7 +11,7 @@ scenarios:
       n_pallets: 2
   train: {count: 32, seed: 0, resample: true}    # fresh scenarios each generation, shared by all
   validation: {count: 200, seed: 1000000}        # selects the exported controller
-  test: {count: 200, seed: 2000000}              # reported only
+  test: {count: 1000, seed: 2000000}             # reported only
 controller:
   start: paper                 # the paper's baseline, or a path to a controller JSON
 cost:
@@ -23,7 +23,7 @@ cost:
   smoothness: 0.0              # weight of the mean |jerk|; 0 leaves it out
 search:
   sampler: {type: cmaes, sigma0: 0.15}
-  generations: 60
+  generations: 75
   population: 20
   n_validate: 10               # best trials by training cost re-run on validation
   seed: 0
