@@ -22,15 +22,15 @@ scenarios:
     keep_clear_m: 1.0
     robot_radius_m: 0.2
   train:
-    count: 24
+    count: 32
     seed: 0
     resample: true
   validation:
-    count: 64
+    count: 200
     seed: 1000000
     resample: false
   test:
-    count: 200
+    count: 1000
     seed: 2000000
     resample: false
 robot:
@@ -50,18 +50,22 @@ lidar:
   dropout_prob: 0.01
 controller:
   start: paper
+  imitate: null
+  imitate_scenarios: 8
 cost:
   path_ratio: 1.0
-  collision: 10.0
-  timeout: 5.0
+  collision: 20.0
+  timeout: 10.0
   smoothness: 0.0
+  near_miss: 1.0
+  near_miss_m: 0.1
 search:
   sampler:
     type: cmaes
     sigma0: 0.15
     separable: null
     separable_above_dim: 100
-  generations: 60
+  generations: 75
   population: 20
   seed: 0
   objectives:
