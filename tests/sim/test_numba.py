@@ -139,6 +139,15 @@ def test_importing_the_simulator_does_not_import_numba():
     assert out.stdout.strip() == "False"
 
 
+def _assert_same_detections(fast, ref) -> None:
+    """numba's Detections equal numpy's: flags exactly, geometry to 1e-12."""
+    for name in ("valid", "structure"):
+        assert np.array_equal(getattr(fast, name), getattr(ref, name)), name
+    for name in ("centre_xy", "radius_m", "range_m"):
+        np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), rtol=0, atol=1e-12,
+                                   err_msg=name)
+
+
 @needs_numba
 @pytest.mark.parametrize("n_beams,gap", [(64, 2), (400, 2), (120, 0)])
 def test_numba_detect_equals_numpy(n_beams, gap):
@@ -154,11 +163,7 @@ def test_numba_detect_equals_numpy(n_beams, gap):
         est = pose + rng.normal(0.0, 0.02, pose.shape)
         ref = detect(params, ranges, angles, est, backend="numpy")
         fast = detect(params, ranges, angles, est, backend="numba")
-        for name in ("valid", "structure"):
-            assert np.array_equal(getattr(fast, name), getattr(ref, name)), name
-        for name in ("centre_xy", "radius_m", "range_m"):
-            np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), rtol=0,
-                                       atol=1e-12, err_msg=name)
+        _assert_same_detections(fast, ref)
 
 
 
@@ -179,11 +184,7 @@ def test_numba_detect_wrapped_angles_equals_numpy():
     ref = detect(params, ranges, wrapped, est, backend="numpy")
     fast = detect(params, ranges, wrapped, est, backend="numba")
     assert ref.valid.any()
-    for name in ("valid", "structure"):
-        assert np.array_equal(getattr(fast, name), getattr(ref, name)), name
-    for name in ("centre_xy", "radius_m", "range_m"):
-        np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), rtol=0, atol=1e-12,
-                                   err_msg=name)
+    _assert_same_detections(fast, ref)
 
 
 @needs_numba
@@ -200,11 +201,7 @@ def test_numba_detect_ring_without_a_start_equals_numpy():
     ref = detect(params, ranges, angles, pose, backend="numpy")
     fast = detect(params, ranges, angles, pose, backend="numba")
     assert ref.valid.all() and ref.structure.all()
-    for name in ("valid", "structure"):
-        assert np.array_equal(getattr(fast, name), getattr(ref, name)), name
-    for name in ("centre_xy", "radius_m", "range_m"):
-        np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), rtol=0, atol=1e-12,
-                                   err_msg=name)
+    _assert_same_detections(fast, ref)
 
 
 @needs_numba
