@@ -22,8 +22,8 @@ from fuzzynav.evaluation import (
 )
 from fuzzynav.params import ControllerLimits
 from tuning.config import load_config
-from tuning.objective import rollout_config
 from tuning.parallel import scenario_seeds
+from tuning.simulation import rollout_config
 
 KEYS = ("name", "episodes", "success_rate", "collision_rate", "timeout_rate", "path_ratio",
         "time_to_goal_s", "min_clearance_m")

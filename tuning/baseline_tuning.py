@@ -31,7 +31,8 @@ from fuzzynav.sim.noise import ScenarioNoise
 from fuzzynav.sim.rollout import RolloutConfig, RolloutResult, rollout
 from fuzzynav.sim.world import World, tile_world
 from tuning.config import TuneConfig
-from tuning.objective import BatchObjective, Evaluation, rollout_config
+from tuning.objective import BatchObjective, Evaluation
+from tuning.simulation import rollout_config
 
 __all__ = ["DwaEpisodes", "TUNABLE", "benchmark_baseline", "build_baseline_objective",
            "tune_baseline"]

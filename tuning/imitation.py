@@ -33,8 +33,7 @@ def demonstration(
     scenarios and return the TFLC and OAFLC inputs with the wheel speeds it commanded."""
     from fuzzynav.baselines import get_baseline
     from fuzzynav.baselines.dwa import load_dwa_weights
-    from tuning.objective import rollout_config
-    from tuning.simulation import scenario_batch
+    from tuning.simulation import rollout_config, scenario_batch
 
     name = config.controller.imitate
     try:

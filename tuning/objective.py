@@ -27,11 +27,11 @@ from fuzzynav.controller_file import (
 )
 from fuzzynav.controllers.baseline import paper_baseline
 from fuzzynav.params import ControllerLimits, ParamCodec
-from fuzzynav.sim.rollout import RolloutConfig
 from tuning._validate import to_data
 from tuning.config import ScenariosConfig, TuneConfig
 from tuning.cost import objective_values, summarise
 from tuning.parallel import EpisodeFn, benchmark_generation, run_batch, scenario_seeds
+from tuning.simulation import rollout_config
 
 __all__ = [
     "BatchObjective",
@@ -174,24 +174,6 @@ def build_objective(config: TuneConfig) -> BatchObjective:
 def controller_limits(config: TuneConfig) -> ControllerLimits:
     """The feasible set of controllers for the config's robot."""
     return ControllerLimits(max_wheel_speed_mps=config.robot.max_wheel_speed_mps)
-
-
-def rollout_config(config: TuneConfig) -> RolloutConfig:
-    """The simulator settings of a config; perception takes the lidar's range limits."""
-    sim = config.simulation
-    perception = dataclasses.replace(
-        sim.perception, range_min_m=config.lidar.range_min_m, range_max_m=config.lidar.range_max_m
-    )
-    return RolloutConfig(
-        robot=config.robot,
-        lidar=config.lidar,
-        perception=perception,
-        max_time_s=sim.max_time_s,
-        reach_m=sim.reach_m,
-        goal_tolerance_m=sim.goal_tolerance_m,
-        sensor_noise=sim.sensor_noise,
-        wheel_slip_std=sim.wheel_slip_std,
-    )
 
 
 def start_vector(config: TuneConfig) -> np.ndarray:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -23,7 +23,28 @@ from fuzzynav.sim.rollout import RolloutConfig, RolloutResult, rollout
 from fuzzynav.sim.scenarios import get_scenario
 from fuzzynav.sim.world import World, stack_worlds, tile_world
 
-__all__ = ["SimulationEpisodes", "episode_metrics", "scenario_batch"]
+if TYPE_CHECKING:
+    from tuning.config import TuneConfig
+
+__all__ = ["SimulationEpisodes", "episode_metrics", "rollout_config", "scenario_batch"]
+
+
+def rollout_config(config: TuneConfig) -> RolloutConfig:
+    """The simulator settings of a config; perception takes the lidar's range limits."""
+    sim = config.simulation
+    perception = replace(
+        sim.perception, range_min_m=config.lidar.range_min_m, range_max_m=config.lidar.range_max_m
+    )
+    return RolloutConfig(
+        robot=config.robot,
+        lidar=config.lidar,
+        perception=perception,
+        max_time_s=sim.max_time_s,
+        reach_m=sim.reach_m,
+        goal_tolerance_m=sim.goal_tolerance_m,
+        sensor_noise=sim.sensor_noise,
+        wheel_slip_std=sim.wheel_slip_std,
+    )
 
 
 def scenario_batch(

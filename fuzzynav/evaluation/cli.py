@@ -48,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
         split_scenarios,
     )
     from tuning.config import ConfigError, load_config
-    from tuning.objective import rollout_config
+    from tuning.simulation import rollout_config
 
     def fail(message: str) -> int:
         print(f"fuzzynav evaluate: {message}", file=sys.stderr)
