@@ -274,10 +274,7 @@ def run(args: argparse.Namespace) -> int:
         overrides["search.population"] = args.population
     try:
         if args.out is not None:
-            base = load_config(args.config)
-            out = Path(args.out)
-            overrides.update({"results_dir": str(out.parent), "name": out.name,
-                              "storage.study": base.study_name})
+            overrides.update(load_config(args.config).out_overrides(args.out))
         config = load_config(args.config, overrides)
     except (ConfigError, OSError) as err:
         print(f"fuzzynav tune-baseline: {err}", file=sys.stderr)

@@ -26,8 +26,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
     from tuning import objective as objective_module
     from tuning.config import ConfigError, load_config
     from tuning.run import run_tuning
@@ -43,11 +41,8 @@ def run(args: argparse.Namespace) -> int:
             overrides["search.seed"] = args.seed
         if args.n_jobs is not None:
             overrides["n_jobs"] = args.n_jobs
-        if args.out is not None:
-            # The run directory becomes DIR; the study keeps the config's name.
-            out = Path(args.out)
-            overrides.update({"results_dir": str(out.parent), "name": out.name})
-            overrides.setdefault("storage.study", base.study_name)
+        if args.out is not None:  # an explicit --study wins over the config's name
+            overrides = {**base.out_overrides(args.out), **overrides}
         config = load_config(args.config, overrides) if overrides else base
     except (ConfigError, OSError) as err:
         print(f"fuzzynav tune: {err}", file=sys.stderr)

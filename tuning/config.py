@@ -306,6 +306,12 @@ class TuneConfig:
     def study_name(self) -> str:
         return self.storage.study or self.name
 
+    def out_overrides(self, out: str | Path) -> dict[str, Any]:
+        """The overrides that put this config's run in the folder ``out`` (``--out DIR``); the
+        study keeps this config's name."""
+        out = Path(out)
+        return {"results_dir": str(out.parent), "name": out.name, "storage.study": self.study_name}
+
 
 def config_from_data(data: Any, base_dir: Path | None = None) -> TuneConfig:
     """Validate plain data (a parsed YAML document) into a :class:`TuneConfig`.

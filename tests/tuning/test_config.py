@@ -43,6 +43,15 @@ def test_resolved_config_round_trips(tmp_path: Path) -> None:
     assert load_config(path) == config
 
 
+def test_out_overrides_move_the_run_and_keep_the_study(tmp_path: Path) -> None:
+    path = tmp_path / "c.yaml"
+    path.write_text(yaml.safe_dump(base_data(tmp_path)))
+    base = load_config(path)
+    moved = load_config(path, base.out_overrides(tmp_path / "elsewhere" / "run7"))
+    assert moved.run_dir == tmp_path / "elsewhere" / "run7"
+    assert moved.study_name == base.study_name == "sphere"
+
+
 def test_sampler_shorthand_and_registry() -> None:
     assert get_sampler_config("tpe") is TpeSampler
     assert get_sampler_config("nsga2") is Nsga2Sampler
