@@ -34,11 +34,15 @@ __all__ = [
 ]
 
 FORMAT = "fuzzynav-controller"
-VERSION = 2
+VERSION = 3
+_OLDER = {  # why a file of an older version cannot drive as it was tuned to
+    1: "version 1 files fed the OAFLC a fixed P_o bias",
+    2: "version 2 files braked for obstacles beside the path as well",
+}
 _POINTS_OF_KIND = {"triangle": 3, "trapezoid": 4, "left_shoulder": 2, "right_shoulder": 2}
 _TOL = 1e-9  # slack of the numerical invariant checks [m/s]
 _MAY_BE_ZERO = (  # navigation fields that may be 0
-    "pass_bias_m", "pass_bearing_rad", "swept_fraction", "brake_time_s",
+    "pass_bias_m", "pass_bearing_rad", "swept_fraction", "brake_time_s", "brake_margin_m",
 )
 
 
@@ -60,6 +64,7 @@ class NavigationParams:
     obstacle_radius_m: float = 0.8  # R_o, Eq. (10): zones assume obstacles at least this big [m]
     swept_fraction: float = 0.0  # kappa: the zones' second disc is R2 + kappa R1 (0: paper) [-]
     brake_time_s: float = 0.0  # forward speed <= clearance ahead / this (0: no cap) [s]
+    brake_margin_m: float = 0.0  # ... the clearance counted short of this margin [m]
 
 
 @dataclass(frozen=True)
@@ -90,6 +95,7 @@ class ControllerFile:
             obstacle_radius_m=np.asarray(nav.obstacle_radius_m),
             swept_fraction=np.asarray(nav.swept_fraction),
             brake_time_s=np.asarray(nav.brake_time_s),
+            brake_margin_m=np.asarray(nav.brake_margin_m),
         )
 
     @staticmethod
@@ -118,6 +124,7 @@ class ControllerFile:
                 "obstacle_radius_m": float(params.obstacle_radius_m),
                 "swept_fraction": float(params.swept_fraction),
                 "brake_time_s": float(params.brake_time_s),
+                "brake_margin_m": float(params.brake_margin_m),
                 "obstacle_speed_max_mps": limits.obstacle_speed_max_mps,
             }
         )
@@ -258,8 +265,8 @@ def from_document(doc: Any) -> ControllerFile:
         doc.get("version") == VERSION,
         "version",
         f"unknown version {doc.get('version')!r}; this fuzzynav reads version {VERSION}"
-        + (" (version 1 files fed the OAFLC a fixed P_o bias; export the controller again)"
-           if doc.get("version") == 1 else ""),
+        + (f" ({_OLDER[doc['version']]}; export the controller again)"
+           if isinstance(doc.get("version"), int) and doc["version"] in _OLDER else ""),
     )
     known = {
         "format",

@@ -53,6 +53,7 @@ class ControllerLimits:
     pass_bias_range_m: tuple[float, float] = (0.0, 0.3)  # keep-right bias of the passing side [m]
     pass_bearing_range_rad: tuple[float, float] = (0.0, 1.2)  # least |P_o| fed ahead [rad]
     brake_time_range_s: tuple[float, float] = (0.0, 3.0)  # speed cap: clearance / this [s]
+    brake_margin_range_m: tuple[float, float] = (0.0, 0.2)  # the brake stops this short [m]
     obstacle_radius_range_m: tuple[float, float] = (0.1, 1.0)  # R_o, Eq. (10) [m]
     swept_fraction_range: tuple[float, float] = (0.0, 1.0)  # kappa of the second disc [-]
 
@@ -78,9 +79,10 @@ class ControllerLimits:
             raise ValueError(
                 "limits.swept_fraction_range must be (low, high), 0 <= low <= high <= 1"
             )
-        lo, hi = self.brake_time_range_s
-        if not 0 <= lo <= hi:
-            raise ValueError("limits.brake_time_range_s must be (low, high), 0 <= low <= high")
+        for name in ("brake_time_range_s", "brake_margin_range_m"):
+            lo, hi = getattr(self, name)
+            if not 0 <= lo <= hi:
+                raise ValueError(f"limits.{name} must be (low, high), 0 <= low <= high")
         lo, hi = self.pass_bias_range_m
         if not 0 <= lo <= hi:
             raise ValueError("limits.pass_bias_range_m must be (low, high), 0 <= low <= high")
@@ -119,6 +121,7 @@ class ControllerParams:
     pass_bias_m: np.ndarray  # (P?,) the closest-approach offset is read this far left [m]
     pass_bearing_rad: np.ndarray  # (P?,) an obstacle ahead is fed at least this far aside [rad]
     brake_time_s: np.ndarray  # (P?,) forward speed <= clearance ahead / this (0: no cap) [s]
+    brake_margin_m: np.ndarray  # (P?,) ... the clearance counted short of this margin [m]
     obstacle_radius_m: np.ndarray  # (P?,) R_o of Eq. (10): the least radius zones assume [m]
     swept_fraction: np.ndarray  # (P?,) the second disc grows by this times R1 (0: the paper's) [-]
 
@@ -357,6 +360,7 @@ class ParamCodec:
             ),
             _box_block("swept_fraction", ["zone.swept_fraction"], (), *lim.swept_fraction_range),
             _box_block("brake_time_s", ["zone.brake_time_s"], (), *lim.brake_time_range_s),
+            _box_block("brake_margin_m", ["zone.brake_margin_m"], (), *lim.brake_margin_range_m),
         ]
         self._blocks = blocks
         self.names: tuple[str, ...] = tuple(n for b in blocks for n in b.names)

@@ -56,8 +56,9 @@ def _rule(doc, system, if_):
 @pytest.mark.parametrize(
     ("edit", "field"),
     [
-        (lambda d: d.update(version=3), "version"),
+        (lambda d: d.update(version=4), "version"),
         (lambda d: d.update(version=1), "version"),
+        (lambda d: d.update(version=2), "version"),
         (lambda d: d.update(colour="red"), "colour"),
         (lambda d: d["robot"].update(radius_m=-1.0), "robot.radius_m"),
         (lambda d: d["robot"].update(track_width="wide"), "robot.track_width"),

@@ -70,4 +70,5 @@ def paper_baseline() -> ControllerParams:
         obstacle_radius_m=np.array(0.8),  # the paper's R_o [m]
         swept_fraction=np.array(0.0),  # the paper's zones: R2 = V dt alone
         brake_time_s=np.array(0.0),  # the paper has no speed cap near obstacles
+        brake_margin_m=np.array(0.0),
     )

@@ -16,9 +16,11 @@ the OAFLC the obstacle's bearing as it is:
 - Several obstacles. The OAFLC is evaluated for every obstacle in both zones and the wheel
   speeds are their average weighted by nearness (1 / clearance): between two obstacles the
   robot goes between them, slowed by both; with one, this is the paper's OAFLC.
-- A brake. Whichever controller drives, the forward speed is capped at the clearance to the
-  nearest perceived thing ahead over ``brake_time_s`` (0: no cap, the paper's); the turning part
-  of the command is kept, so the robot can still turn away while it slows.
+- A brake. Whichever controller drives, the forward speed is capped at the distance the robot
+  can still drive straight on before its disc comes within ``brake_margin_m`` of a perceived
+  obstacle, over ``brake_time_s`` (0: no cap, the paper's). Only obstacles across the robot's
+  path count (|lateral| < R + R_p + margin): one beside the path does not stop the robot next to
+  it. The turning part of the command is kept, so the robot can still turn away while it slows.
 """
 
 from __future__ import annotations
@@ -89,6 +91,7 @@ class FuzzyNavigator:
     pass_bias_m: np.ndarray  # (B?,) the closest-approach offset is read this far left [m]
     pass_bearing_rad: np.ndarray  # (B?,) least |P_o| fed for an obstacle ahead [rad]
     brake_time_s: np.ndarray = 0.0  # (B?,) forward speed <= clearance ahead / this; 0: off [s]
+    brake_margin_m: np.ndarray = 0.0  # (B?,) the brake stops this short of contact [m]
     obstacle_speed_max_mps: float = 0.3  # V_omax, Eq. (12) [m/s]
     robot_radius_m: float = 0.2  # R_p [m]
     obstacle_radius_m: np.ndarray = 0.8  # (B?,) R_o, Eq. (10): zones assume at least this [m]
@@ -109,6 +112,7 @@ class FuzzyNavigator:
             pass_bias_m=np.asarray(params.pass_bias_m, dtype=float),
             pass_bearing_rad=np.asarray(params.pass_bearing_rad, dtype=float),
             brake_time_s=np.asarray(params.brake_time_s, dtype=float),
+            brake_margin_m=np.asarray(params.brake_margin_m, dtype=float),
             obstacle_speed_max_mps=limits.obstacle_speed_max_mps,
             robot_radius_m=robot_radius_m,
             obstacle_radius_m=np.asarray(params.obstacle_radius_m, dtype=float),
@@ -187,16 +191,22 @@ class FuzzyNavigator:
 
     def _brake(self, wheels: np.ndarray, pose: np.ndarray,
                obstacles: ObstacleEstimates) -> np.ndarray:
-        """(B, 2) wheel speeds with the forward speed capped at the clearance ahead over
+        """(B, 2) wheel speeds with the forward speed capped at the free travel ahead over
         ``brake_time_s``; the turning part (R - L) / 2 is kept, so the robot can still turn away."""
         brake = np.asarray(self.brake_time_s, dtype=float)
         if not np.any(brake > 0):
             return wheels
-        rel = obstacles.centre_xy - pose[:, None, :2]  # (B, K, 2) [m]
-        heading = pose[:, None, 2]
-        ahead = rel[..., 0] * np.cos(heading) + rel[..., 1] * np.sin(heading) > 0
-        gap = np.hypot(rel[..., 0], rel[..., 1]) - obstacles.radius_m - self.robot_radius_m
-        gap = np.where(obstacles.valid & ahead, gap, np.inf).min(axis=1)  # (B,) [m]
+        c, s = np.cos(pose[:, None, 2]), np.sin(pose[:, None, 2])  # (B, 1)
+        rx = obstacles.centre_xy[..., 0] - pose[:, None, 0]  # (B, K) [m]
+        ry = obstacles.centre_xy[..., 1] - pose[:, None, 1]
+        along, lateral = c * rx + s * ry, c * ry - s * rx  # body frame [m]
+        margin = np.asarray(self.brake_margin_m, dtype=float)
+        margin = margin[:, None] if margin.ndim else margin
+        reach = obstacles.radius_m + self.robot_radius_m + margin  # (B, K) [m]
+        in_path = obstacles.valid & (along > 0) & (np.abs(lateral) < reach)
+        # the travel straight on after which the discs are ``margin`` apart [m]
+        travel = along - np.sqrt(np.maximum(reach * reach - lateral * lateral, 0.0))
+        gap = np.where(in_path, travel, np.inf).min(axis=1)  # (B,) [m]
         with np.errstate(divide="ignore", invalid="ignore"):  # brake 0: no cap
             cap = np.where(brake > 0, np.maximum(gap, 0.0) / brake, np.inf)  # (B,) [m/s]
         forward = 0.5 * (wheels[:, 0] + wheels[:, 1])

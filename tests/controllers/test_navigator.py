@@ -287,23 +287,77 @@ def test_two_obstacles_blend_by_nearness_and_a_mirror_pair_goes_straight_between
     np.testing.assert_allclose(wheels[0, 0], wheels[0, 1], atol=1e-12)
 
 
-def test_the_brake_caps_the_forward_speed_at_the_clearance_ahead_and_keeps_the_turn() -> None:
-    """brake_time_s = 2 s and an obstacle 0.5 m ahead with 0.1 m clearance: forward speed at
-    most 0.05 m/s, the turning part (R - L) / 2 as without the brake; an obstacle behind or
-    the brake off changes nothing."""
+def _braked(time_s: float, margin_m: float = 0.0) -> FuzzyNavigator:
     import dataclasses
 
-    params = dataclasses.replace(paper_baseline(), brake_time_s=np.array(2.0))
-    braked = FuzzyNavigator.from_params(params, LIMITS)
-    ahead = _obstacles([[0.6, 0.3]], [[0.0, 0.0]], radius=0.3)
-    gap = math.hypot(0.6, 0.3) - 0.3 - 0.2
-    free = NAV.step(POSE, SPEED, TARGET, NOT_ARRIVED, ahead).wheel_speeds_mps
-    capped = braked.step(POSE, SPEED, TARGET, NOT_ARRIVED, ahead).wheel_speeds_mps
-    np.testing.assert_allclose(capped.mean(), min(free.mean(), gap / 2.0), atol=1e-12)
-    np.testing.assert_allclose(capped[0, 1] - capped[0, 0], free[0, 1] - free[0, 0], atol=1e-12)
-    assert capped.mean() < free.mean()
-    behind = _obstacles([[-0.6, 0.3]], [[0.0, 0.0]], radius=0.3)
-    np.testing.assert_array_equal(
-        braked.step(POSE, SPEED, TARGET, NOT_ARRIVED, behind).wheel_speeds_mps,
-        NAV.step(POSE, SPEED, TARGET, NOT_ARRIVED, behind).wheel_speeds_mps,
+    params = dataclasses.replace(
+        paper_baseline(), brake_time_s=np.array(time_s), brake_margin_m=np.array(margin_m)
     )
+    return FuzzyNavigator.from_params(params, LIMITS)
+
+
+def _free_travel(centre, radius: float, margin: float = 0.0) -> float:
+    """How far the robot at the origin heading +x drives before its disc is ``margin`` from a
+    disc at ``centre``: solve (x - d)^2 + l^2 = (R + R_p + margin)^2 for the nearer d."""
+    reach = radius + 0.2 + margin
+    return centre[0] - math.sqrt(reach**2 - centre[1] ** 2)
+
+
+def test_the_brake_caps_the_forward_speed_at_the_free_travel_ahead_and_keeps_the_turn() -> None:
+    """brake_time_s = 2 s and an obstacle (r 0.3 m) at (0.6, 0.3): the robot's disc touches it
+    after 0.6 - sqrt(0.5^2 - 0.3^2) = 0.2 m, so the forward speed is at most 0.1 m/s; the turning
+    part (R - L) / 2 is as without the brake. A margin of 0.1 m stops it 0.1 m sooner."""
+    ahead = _obstacles([[0.6, 0.3]], [[0.0, 0.0]], radius=0.3)
+    free = NAV.step(POSE, SPEED, TARGET, NOT_ARRIVED, ahead).wheel_speeds_mps
+    for margin in (0.0, 0.1):
+        capped = _braked(2.0, margin).step(POSE, SPEED, TARGET, NOT_ARRIVED, ahead)
+        capped = capped.wheel_speeds_mps
+        cap = _free_travel((0.6, 0.3), 0.3, margin) / 2.0
+        np.testing.assert_allclose(capped.mean(), min(free.mean(), cap), atol=1e-12)
+        np.testing.assert_allclose(capped[0, 1] - capped[0, 0], free[0, 1] - free[0, 0],
+                                   atol=1e-12)
+    np.testing.assert_allclose(_free_travel((0.6, 0.3), 0.3), 0.2, atol=1e-12)
+    assert capped.mean() < free.mean()
+
+
+def test_the_brake_ignores_obstacles_behind_beside_the_path_or_with_the_brake_off() -> None:
+    """Behind the robot, beside its path (0.55 m aside: the discs would pass 0.05 m apart), or
+    brake_time_s = 0: the same wheels as the paper's navigator."""
+    for centre in ([-0.6, 0.3], [0.6, 0.55], [0.3, -0.55]):
+        obs = _obstacles([centre], [[0.0, 0.0]], radius=0.3)
+        for nav in (_braked(2.0), _braked(0.0, 0.1)):
+            np.testing.assert_allclose(
+                nav.step(POSE, SPEED, TARGET, NOT_ARRIVED, obs).wheel_speeds_mps,
+                NAV.step(POSE, SPEED, TARGET, NOT_ARRIVED, obs).wheel_speeds_mps,
+                atol=1e-12,
+                err_msg=str(centre),
+            )
+
+
+def test_the_brake_equals_a_scalar_reference_on_random_scenes() -> None:
+    """Random poses and obstacles: the cap is the least free travel over the obstacles across
+    the path, worked out one obstacle at a time."""
+    rng = np.random.default_rng(3)
+    time_s, margin = 1.5, 0.08
+    nav = _braked(time_s, margin)
+    capped = 0
+    for _ in range(30):
+        pose, speed, target, _, obs = _random_scene(rng, 4, 5)
+        arrived = np.zeros(4, bool)
+        free = NAV.step(pose, speed, target, arrived, obs).wheel_speeds_mps
+        out = nav.step(pose, speed, target, arrived, obs).wheel_speeds_mps
+        for i in range(4):
+            x, y, th = pose[i]
+            travel = math.inf
+            for k in range(obs.valid.shape[1]):
+                dx, dy = obs.centre_xy[i, k] - (x, y)
+                along = math.cos(th) * dx + math.sin(th) * dy
+                lateral = -math.sin(th) * dx + math.cos(th) * dy
+                reach = obs.radius_m[i, k] + 0.2 + margin
+                if obs.valid[i, k] and along > 0 and abs(lateral) < reach:
+                    travel = min(travel, along - math.sqrt(reach**2 - lateral**2))
+            forward = min(free[i].mean(), max(travel, 0.0) / time_s)
+            turn = (free[i, 1] - free[i, 0]) / 2
+            np.testing.assert_allclose(out[i], [forward - turn, forward + turn], atol=1e-12)
+            capped += forward < free[i].mean()
+    assert capped > 0  # the cap was exercised
