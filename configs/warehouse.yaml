@@ -10,7 +10,7 @@ scenarios:
       n_forklifts: 1
       n_pallets: 2
   train: {count: 32, seed: 0, resample: true}    # fresh scenarios each generation, shared by all
-  validation: {count: 200, seed: 1000000}        # selects the exported controller
+  validation: {count: 1000, seed: 1000000}       # selects the exported controller
   test: {count: 1000, seed: 2000000}             # reported only
 controller:
   start: paper                 # the paper's baseline, or a path to a controller JSON
