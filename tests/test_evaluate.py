@@ -100,6 +100,20 @@ def test_every_contender_meets_the_split_seeds_and_chunks_change_nothing(setup) 
         np.testing.assert_array_equal(value, pieces.metrics["straight"][key], err_msg=key)
 
 
+def test_a_root_seed_draws_another_set_of_scenarios(setup) -> None:
+    """--seed N: the scenarios of root seed N instead of the split's; a bad seed is an error."""
+    from tuning.parallel import scenario_seeds
+
+    config = load_config(setup[0])
+    split, _ = split_scenarios(config, "test", 5)
+    other, kinds = split_scenarios(config, "test", 5, seed=5_000_000)
+    np.testing.assert_array_equal(other, scenario_seeds(5_000_000, 5))
+    assert not set(other) & set(split)
+    np.testing.assert_array_equal(kinds, np.arange(5) % len(config.scenarios.generators))
+    with pytest.raises(ValueError, match="seed"):
+        split_scenarios(config, "test", 5, seed=-1)
+
+
 def test_evaluate_writes_the_report(setup, tmp_path: Path) -> None:
     config, _ = setup
     out = tmp_path / "report"

@@ -22,6 +22,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--split", choices=("train", "validation", "test"), default="test")
     parser.add_argument("--episodes", type=int, metavar="N",
                         help="the first N scenarios of the split (default: all of it)")
+    parser.add_argument("--seed", type=int, metavar="N",
+                        help="draw the scenarios from this root seed instead of the split's "
+                             "(a fresh set, e.g. to check a result beyond the test set)")
     parser.add_argument("--max-time", type=float, metavar="S",
                         help="episode time limit [s] (default: the config's simulation)")
     parser.add_argument("--show", type=int, default=3, metavar="N",
@@ -78,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
                 if args.dwa_weights or path.is_file():
                     weights, note = dataclasses.asdict(load_dwa_weights(path)), str(path)
             contenders.append(baseline_contender(name, config.robot, weights, note))
-        seeds, kinds = split_scenarios(config, args.split, args.episodes)
+        seeds, kinds = split_scenarios(config, args.split, args.episodes, args.seed)
     except (ControllerFileError, ValueError, OSError) as err:
         return fail(str(err))
     generators = tuple((g.type, g.params) for g in config.scenarios.generators)
@@ -89,8 +92,8 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(table, indent=2))
     else:
-        print(f"{config.name}, {args.split} split: {len(seeds)} scenarios, the same for every "
-              "controller")
+        drawn = f"{args.split} split" if args.seed is None else f"root seed {args.seed}"
+        print(f"{config.name}, {drawn}: {len(seeds)} scenarios, the same for every controller")
         print(format_table(table))
     if not args.no_report:
         from fuzzynav.plots.evaluation import plot_evaluation

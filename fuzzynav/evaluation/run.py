@@ -71,17 +71,20 @@ class EvaluationRun:
     shown: dict[str, tuple[World, Trajectory]]  # contender -> recorded first episodes
 
 
-def split_scenarios(config, split: str, episodes: int | None = None) -> tuple[np.ndarray,
-                                                                             np.ndarray]:
+def split_scenarios(config, split: str, episodes: int | None = None,
+                    seed: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(seeds, kinds) of a config's split, the first ``episodes`` of it (the split's count by
-    default; more than the count extends the same seed sequence)."""
+    default; more than the count extends the same seed sequence); ``seed`` draws them from that
+    root seed instead of the split's (another set of scenarios of the same kinds)."""
     from tuning.parallel import scenario_seeds
 
     section = getattr(config.scenarios, split)
     count = section.count if episodes is None else int(episodes)
     if count < 1:
         raise ValueError("episodes must be >= 1")
-    seeds = scenario_seeds(section.seed, count)
+    if seed is not None and not 0 <= int(seed) < 2**63:
+        raise ValueError(f"seed must be in [0, 2**63), got {seed}")
+    seeds = scenario_seeds(section.seed if seed is None else int(seed), count)
     return seeds, np.arange(count) % len(config.scenarios.generators)
 
 
