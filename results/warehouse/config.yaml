@@ -26,7 +26,7 @@ scenarios:
     seed: 0
     resample: true
   validation:
-    count: 200
+    count: 1000
     seed: 1000000
     resample: false
   test:
