@@ -16,11 +16,11 @@ the OAFLC the obstacle's bearing as it is:
 - Several obstacles. The OAFLC is evaluated for every obstacle in both zones and the wheel
   speeds are their average weighted by nearness (1 / clearance): between two obstacles the
   robot goes between them, slowed by both; with one, this is the paper's OAFLC.
-- A brake. Whichever controller drives, the forward speed is capped at the distance the robot
-  can still drive straight on before its disc comes within ``brake_margin_m`` of a perceived
-  obstacle, over ``brake_time_s`` (0: no cap, the paper's). Only obstacles across the robot's
-  path count (|lateral| < R + R_p + margin): one beside the path does not stop the robot next to
-  it. The turning part of the command is kept, so the robot can still turn away while it slows.
+- A brake. Whichever controller drives, the forward speed is capped at the robot's free travel
+  over ``brake_time_s`` (0: no cap, the paper's): the distance it can drive straight on before
+  its disc would touch a perceived obstacle's, less ``brake_margin_m``. Only obstacles across
+  its path count (|lateral| < R + R_p): one beside the path does not stop the robot next to it.
+  The turning part of the command is kept, so the robot can still turn away while it slows.
 """
 
 from __future__ import annotations
@@ -202,10 +202,10 @@ class FuzzyNavigator:
         along, lateral = c * rx + s * ry, c * ry - s * rx  # body frame [m]
         margin = np.asarray(self.brake_margin_m, dtype=float)
         margin = margin[:, None] if margin.ndim else margin
-        reach = obstacles.radius_m + self.robot_radius_m + margin  # (B, K) [m]
+        reach = obstacles.radius_m + self.robot_radius_m  # centre distance at contact (B, K) [m]
         in_path = obstacles.valid & (along > 0) & (np.abs(lateral) < reach)
-        # the travel straight on after which the discs are ``margin`` apart [m]
-        travel = along - np.sqrt(np.maximum(reach * reach - lateral * lateral, 0.0))
+        # driving straight on, the discs would touch after this; stop ``margin`` short of it [m]
+        travel = along - np.sqrt(np.maximum(reach * reach - lateral * lateral, 0.0)) - margin
         gap = np.where(in_path, travel, np.inf).min(axis=1)  # (B,) [m]
         with np.errstate(divide="ignore", invalid="ignore"):  # brake 0: no cap
             cap = np.where(brake > 0, np.maximum(gap, 0.0) / brake, np.inf)  # (B,) [m/s]

@@ -297,16 +297,16 @@ def _braked(time_s: float, margin_m: float = 0.0) -> FuzzyNavigator:
 
 
 def _free_travel(centre, radius: float, margin: float = 0.0) -> float:
-    """How far the robot at the origin heading +x drives before its disc is ``margin`` from a
-    disc at ``centre``: solve (x - d)^2 + l^2 = (R + R_p + margin)^2 for the nearer d."""
-    reach = radius + 0.2 + margin
-    return centre[0] - math.sqrt(reach**2 - centre[1] ** 2)
+    """How far the robot at the origin heading +x drives, stopping ``margin`` short of where its
+    disc would touch a disc at ``centre``: the nearer d of (x - d)^2 + l^2 = (R + R_p)^2."""
+    reach = radius + 0.2
+    return centre[0] - math.sqrt(reach**2 - centre[1] ** 2) - margin
 
 
 def test_the_brake_caps_the_forward_speed_at_the_free_travel_ahead_and_keeps_the_turn() -> None:
     """brake_time_s = 2 s and an obstacle (r 0.3 m) at (0.6, 0.3): the robot's disc touches it
     after 0.6 - sqrt(0.5^2 - 0.3^2) = 0.2 m, so the forward speed is at most 0.1 m/s; the turning
-    part (R - L) / 2 is as without the brake. A margin of 0.1 m stops it 0.1 m sooner."""
+    part (R - L) / 2 is as without the brake. A margin of 0.1 m leaves 0.1 m: 0.05 m/s."""
     ahead = _obstacles([[0.6, 0.3]], [[0.0, 0.0]], radius=0.3)
     free = NAV.step(POSE, SPEED, TARGET, NOT_ARRIVED, ahead).wheel_speeds_mps
     for margin in (0.0, 0.1):
@@ -321,11 +321,12 @@ def test_the_brake_caps_the_forward_speed_at_the_free_travel_ahead_and_keeps_the
 
 
 def test_the_brake_ignores_obstacles_behind_beside_the_path_or_with_the_brake_off() -> None:
-    """Behind the robot, beside its path (0.55 m aside: the discs would pass 0.05 m apart), or
-    brake_time_s = 0: the same wheels as the paper's navigator."""
+    """Behind the robot, beside its path (0.55 m aside: the discs would pass 0.05 m apart, and a
+    margin of 0.1 m does not widen the path), or brake_time_s = 0: the same wheels as the paper's
+    navigator."""
     for centre in ([-0.6, 0.3], [0.6, 0.55], [0.3, -0.55]):
         obs = _obstacles([centre], [[0.0, 0.0]], radius=0.3)
-        for nav in (_braked(2.0), _braked(0.0, 0.1)):
+        for nav in (_braked(2.0), _braked(2.0, 0.1), _braked(0.0, 0.1)):
             np.testing.assert_allclose(
                 nav.step(POSE, SPEED, TARGET, NOT_ARRIVED, obs).wheel_speeds_mps,
                 NAV.step(POSE, SPEED, TARGET, NOT_ARRIVED, obs).wheel_speeds_mps,
@@ -335,8 +336,8 @@ def test_the_brake_ignores_obstacles_behind_beside_the_path_or_with_the_brake_of
 
 
 def test_the_brake_equals_a_scalar_reference_on_random_scenes() -> None:
-    """Random poses and obstacles: the cap is the least free travel over the obstacles across
-    the path, worked out one obstacle at a time."""
+    """Random poses and obstacles: the cap is the least free travel (less the margin) over the
+    obstacles across the path, worked out one obstacle at a time."""
     rng = np.random.default_rng(3)
     time_s, margin = 1.5, 0.08
     nav = _braked(time_s, margin)
@@ -353,9 +354,9 @@ def test_the_brake_equals_a_scalar_reference_on_random_scenes() -> None:
                 dx, dy = obs.centre_xy[i, k] - (x, y)
                 along = math.cos(th) * dx + math.sin(th) * dy
                 lateral = -math.sin(th) * dx + math.cos(th) * dy
-                reach = obs.radius_m[i, k] + 0.2 + margin
+                reach = obs.radius_m[i, k] + 0.2
                 if obs.valid[i, k] and along > 0 and abs(lateral) < reach:
-                    travel = min(travel, along - math.sqrt(reach**2 - lateral**2))
+                    travel = min(travel, along - math.sqrt(reach**2 - lateral**2) - margin)
             forward = min(free[i].mean(), max(travel, 0.0) / time_s)
             turn = (free[i, 1] - free[i, 0]) / 2
             np.testing.assert_allclose(out[i], [forward - turn, forward + turn], atol=1e-12)
