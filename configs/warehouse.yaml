@@ -16,7 +16,7 @@ controller:
   start: paper                 # the paper's baseline, or a path to a controller JSON
 cost:
   path_ratio: 1.0              # weight of the mean path length / route length
-  collision: 20.0              # weight of the collision rate
+  collision: 40.0              # weight of the collision rate
   timeout: 10.0                # weight of the timeout rate
   near_miss: 1.0               # weight of the mean shortfall of the least clearance below
   near_miss_m: 0.1             #   this [m] (0 at or beyond it, 1 at contact)
