@@ -54,7 +54,7 @@ controller:
   imitate_scenarios: 8
 cost:
   path_ratio: 1.0
-  collision: 20.0
+  collision: 40.0
   timeout: 10.0
   smoothness: 0.0
   near_miss: 1.0
