@@ -63,8 +63,8 @@ class NavigationParams:
     obstacle_speed_max_mps: float = 0.3  # V_omax, Eq. (12) [m/s]
     obstacle_radius_m: float = 0.8  # R_o, Eq. (10): zones assume obstacles at least this big [m]
     swept_fraction: float = 0.0  # kappa: the zones' second disc is R2 + kappa R1 (0: paper) [-]
-    brake_time_s: float = 0.0  # forward speed <= clearance ahead / this (0: no cap) [s]
-    brake_margin_m: float = 0.0  # ... the clearance counted short of this margin [m]
+    brake_time_s: float = 0.0  # forward speed <= free travel ahead / this (0: no cap) [s]
+    brake_margin_m: float = 0.0  # the free travel stops this short of contact [m]
 
 
 @dataclass(frozen=True)
