@@ -196,14 +196,11 @@ class FuzzyNavigator:
         brake = np.asarray(self.brake_time_s, dtype=float)
         if not np.any(brake > 0):
             return wheels
-        c, s = np.cos(pose[:, None, 2]), np.sin(pose[:, None, 2])  # (B, 1)
-        rx = obstacles.centre_xy[..., 0] - pose[:, None, 0]  # (B, K) [m]
-        ry = obstacles.centre_xy[..., 1] - pose[:, None, 1]
-        along, lateral = c * rx + s * ry, c * ry - s * rx  # body frame [m]
+        along, lateral = along_lateral(obstacles.centre_xy, pose[:, None, :2], pose[:, None, 2])
         margin = np.asarray(self.brake_margin_m, dtype=float)
         margin = margin[:, None] if margin.ndim else margin
         reach = obstacles.radius_m + self.robot_radius_m  # centre distance at contact (B, K) [m]
-        in_path = obstacles.valid & (along > 0) & (np.abs(lateral) < reach)
+        in_path = obstacles.valid & (along > 0) & (lateral < reach)  # lateral is |across| [m]
         # driving straight on, the discs would touch after this; stop ``margin`` short of it [m]
         travel = along - np.sqrt(np.maximum(reach * reach - lateral * lateral, 0.0)) - margin
         gap = np.where(in_path, travel, np.inf).min(axis=1)  # (B,) [m]
