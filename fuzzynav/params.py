@@ -79,13 +79,10 @@ class ControllerLimits:
             raise ValueError(
                 "limits.swept_fraction_range must be (low, high), 0 <= low <= high <= 1"
             )
-        for name in ("brake_time_range_s", "brake_margin_range_m"):
+        for name in ("brake_time_range_s", "brake_margin_range_m", "pass_bias_range_m"):
             lo, hi = getattr(self, name)
             if not 0 <= lo <= hi:
                 raise ValueError(f"limits.{name} must be (low, high), 0 <= low <= high")
-        lo, hi = self.pass_bias_range_m
-        if not 0 <= lo <= hi:
-            raise ValueError("limits.pass_bias_range_m must be (low, high), 0 <= low <= high")
         lo, hi = self.pass_bearing_range_rad
         if not 0 <= lo <= hi < np.pi / 2:
             raise ValueError(
