@@ -102,8 +102,6 @@ def test_every_contender_meets_the_split_seeds_and_chunks_change_nothing(setup) 
 
 def test_a_root_seed_draws_another_set_of_scenarios(setup) -> None:
     """--seed N: the scenarios of root seed N instead of the split's; a bad seed is an error."""
-    from tuning.parallel import scenario_seeds
-
     config = load_config(setup[0])
     split, _ = split_scenarios(config, "test", 5)
     other, kinds = split_scenarios(config, "test", 5, seed=5_000_000)
