@@ -113,7 +113,7 @@ class SimulationEpisodes:
         seeds = np.asarray(seeds, dtype=np.uint64)
         scenarios = scenario_batch(self.generators, seeds, kinds)
         world = tile_world(scenarios, len(X))
-        policy = navigator_policy(self.navigator(X, len(seeds)))
+        policy = navigator_policy(self.navigator(X, len(seeds)), self.rollout_config.backend)
         config = replace(self.rollout_config, record=record)
         return world, rollout(world, policy, config, ScenarioNoise(seeds, len(X)))
 

@@ -12,6 +12,7 @@ from collections.abc import Callable
 import numpy as np
 
 from fuzzynav.controllers.navigator import MODE_ARRIVED, MODE_TFLC, FuzzyNavigator
+from fuzzynav.sim.backend import resolve_backend
 from fuzzynav.sim.rollout import Action, Observation
 
 __all__ = ["go_to_target_policy", "navigator_policy"]
@@ -37,8 +38,26 @@ def go_to_target_policy(speed_mps: float = 0.5, gain_per_rad: float = 1.5,
     return policy
 
 
-def navigator_policy(navigator: FuzzyNavigator) -> Callable[[Observation], Action]:
-    """The TFLC/OAFLC switch driving on what the robot perceives."""
+def navigator_policy(navigator: FuzzyNavigator,
+                     backend: str | None = None) -> Callable[[Observation], Action]:
+    """The TFLC/OAFLC switch driving on what the robot perceives.
+
+    ``backend``: ``"numpy"`` (``FuzzyNavigator.step``, the reference), ``"numba"`` (the same
+    step compiled, ``fuzzynav.sim._numba_navigator``) or None for automatic
+    (``fuzzynav.sim.backend``).
+    """
+    if resolve_backend(backend) == "numba":
+        from fuzzynav.sim import _numba_navigator
+
+        packed = _numba_navigator.pack(navigator)
+
+        def compiled(obs: Observation) -> Action:
+            speed = obs.est_wheel_speeds_mps.mean(axis=1)  # V_p [m/s]
+            wheels, mode = _numba_navigator.step(packed, obs.est_pose, speed, obs.target_xy,
+                                                 obs.arrived, obs.obstacles)
+            return Action(wheel_speeds_mps=wheels, mode=mode)
+
+        return compiled
 
     def policy(obs: Observation) -> Action:
         speed = obs.est_wheel_speeds_mps.mean(axis=1)  # V_p [m/s]

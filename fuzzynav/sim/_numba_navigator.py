@@ -1,0 +1,359 @@
+"""``FuzzyNavigator.step`` compiled (numba, the optional ``fast`` extra), for the simulator.
+
+The numpy navigator (``fuzzynav.controllers.navigator``) is the reference and the one the robot
+runs; it evaluates the batch with a few dozen whole-array operations a step, whose fixed cost
+(~1 ms a step, whatever the batch) is most of a tuning step's cost that does not shrink when the
+batch is split over processes. Here the same step is one pass over the episodes: zones, the
+OAFLC of every obstacle in both zones, TFLC, the blend and the brake, in cache and without
+temporaries. ``tests/sim/test_numba_navigator.py`` asserts that the two agree to 1e-12 on random
+scenes and over whole rollouts.
+
+The fuzzy systems are packed once (:func:`pack`): every input's trapezoids with their slopes,
+clip or wrap bounds, the rule table as (P, O, N) with its per-output range, and the zone
+parameters as (P,) arrays; P is the batch (one controller per episode) or 1 (one shared).
+Inference skips the labels an input does not touch: a product rule with a zero membership adds
+nothing, so the weighted average sums the same terms as the reference (to rounding).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from fuzzynav.controllers.navigator import MODE_ARRIVED, MODE_OAFLC, MODE_TFLC, FuzzyNavigator
+from fuzzynav.controllers.oaflc import STATIC_SPEED_MPS
+from fuzzynav.controllers.obstacles import ObstacleEstimates
+from fuzzynav.fis import FuzzySystem
+
+__all__ = ["PackedNavigator", "pack", "step"]
+
+_TINY = 1e-300  # as fuzzynav.fis.membership._TINY
+_NEAR_FLOOR_M = 0.05  # as fuzzynav.controllers.navigator._NEAR_FLOOR_M [m]
+
+
+@dataclass(frozen=True)
+class PackedSystem:
+    """One weighted-average product FIS as flat arrays; P rows (1: shared by the batch)."""
+
+    name: str
+    input_names: tuple[str, ...]
+    sizes: np.ndarray  # (I,) int64 labels per input
+    offsets: np.ndarray  # (I,) int64 first label of each input in the label axis L = sum(sizes)
+    low: np.ndarray  # (I,) universe low
+    high: np.ndarray  # (I,) universe high
+    circular: np.ndarray  # (I,) bool, the universe wraps
+    mf: np.ndarray  # (P, L, 8) a, d, 1 / rise, 1 / fall, rise step, fall step, 0, 0
+    table: np.ndarray  # (P, O, N) consequents, rules in C order of their label combination
+    table_min: np.ndarray  # (P, O) least consequent of each output
+    table_max: np.ndarray  # (P, O)
+    fallback: np.ndarray  # (O,)
+    eps: float
+
+
+@dataclass(frozen=True)
+class PackedNavigator:
+    tflc: PackedSystem
+    oaflc: PackedSystem
+    zone: np.ndarray  # (P, 8) gamma, dt, pass bias, pass bearing, brake time, brake margin,
+    # R_o, kappa
+    obstacle_speed_max_mps: float
+    robot_radius_m: float
+    any_brake: bool  # some row brakes: every row's wheels are then recomposed, as the reference
+
+
+def _pack_system(system: FuzzySystem) -> PackedSystem:
+    if system.and_operator != "product" or system.defuzzifier != "weighted_average":
+        raise ValueError(f"{system.name}: the compiled navigator takes weighted-average product "
+                         f"systems, got {system.and_operator} / {system.defuzzifier}")
+    n_in = len(system.inputs)
+    table = np.asarray(system.consequents, dtype=float)
+    rows = table.shape[0] if table.ndim == n_in + 2 else 1
+    for v in system.inputs:
+        if np.ndim(v.mfs) == 3:
+            rows = max(rows, np.shape(v.mfs)[0])
+    parts = []
+    for v in system.inputs:
+        abcd = np.broadcast_to(np.asarray(v.mfs, dtype=float), (rows, len(v.labels), 4))
+        a, b, c, d = np.moveaxis(abcd, -1, 0)
+        with np.errstate(invalid="ignore"):  # as trapezoid_membership: shoulders' inf - inf
+            rise, fall = np.fmax(b - a, _TINY), np.fmax(d - c, _TINY)
+            step_rise = (b - a <= _TINY).astype(float)
+            step_fall = (d - c <= _TINY).astype(float)
+        zero = np.zeros_like(a)
+        parts.append(np.stack([a, d, 1.0 / rise, 1.0 / fall, step_rise, step_fall, zero, zero],
+                              axis=-1))
+    sizes = np.array([len(v.labels) for v in system.inputs], dtype=np.int64)
+    n_out = len(system.outputs)
+    flat = np.broadcast_to(table.reshape(-1, n_out, int(np.prod(sizes))),
+                           (rows, n_out, int(np.prod(sizes))))
+    return PackedSystem(
+        name=system.name,
+        input_names=tuple(v.name for v in system.inputs),
+        sizes=sizes,
+        offsets=np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64),
+        low=np.array([v.universe[0] for v in system.inputs], dtype=float),
+        high=np.array([v.universe[1] for v in system.inputs], dtype=float),
+        circular=np.array([v.circular for v in system.inputs], dtype=np.bool_),
+        mf=np.ascontiguousarray(np.concatenate(parts, axis=1)),
+        table=np.ascontiguousarray(flat),
+        table_min=np.ascontiguousarray(flat.min(axis=-1)),
+        table_max=np.ascontiguousarray(flat.max(axis=-1)),
+        fallback=system.fallback_values().astype(float),
+        eps=float(system.eps),
+    )
+
+
+def pack(navigator: FuzzyNavigator) -> PackedNavigator:
+    """The navigator's systems and zone parameters as the compiled step reads them (once per
+    navigator, not per step)."""
+    fields = (navigator.gamma_m, navigator.horizon_s, navigator.pass_bias_m,
+              navigator.pass_bearing_rad, navigator.brake_time_s, navigator.brake_margin_m,
+              navigator.obstacle_radius_m, navigator.swept_fraction)
+    values = [np.atleast_1d(np.asarray(v, dtype=float)) for v in fields]
+    rows = max(v.shape[0] for v in values)
+    zone = np.stack([np.broadcast_to(v, (rows,)) for v in values], axis=1)  # (P, 8)
+    return PackedNavigator(
+        tflc=_pack_system(navigator.tflc),
+        oaflc=_pack_system(navigator.oaflc),
+        zone=np.ascontiguousarray(zone),
+        obstacle_speed_max_mps=float(navigator.obstacle_speed_max_mps),
+        robot_radius_m=float(navigator.robot_radius_m),
+        any_brake=bool((zone[:, 4] > 0).any()),
+    )
+
+
+def step(packed: PackedNavigator, pose: np.ndarray, speed_mps: np.ndarray,
+         target_xy: np.ndarray, arrived: np.ndarray,
+         obstacles: ObstacleEstimates) -> tuple[np.ndarray, np.ndarray]:
+    """(B, 2) wheel speeds [m/s] and (B,) int8 modes of ``FuzzyNavigator.step`` (same
+    arguments).
+
+    Raises:
+        ValueError: a fuzzy system's input is not finite (as ``fuzzynav.fis.evaluate``).
+    """
+    batch = pose.shape[0]
+    wheels = np.empty((batch, 2))
+    mode = np.empty(batch, np.int8)
+    bad = np.full(2, -1, np.int64)  # first episode with an input not finite, and the input
+    # (TFLC's, then OAFLC's)
+    f64, c = np.float64, np.ascontiguousarray
+    t, o = packed.tflc, packed.oaflc
+    _step(c(pose, f64), c(speed_mps, f64), c(target_xy, f64), c(arrived, np.bool_),
+          c(obstacles.centre_xy, f64), c(obstacles.radius_m, f64), c(obstacles.velocity_xy, f64),
+          c(obstacles.valid, np.bool_), packed.zone, packed.obstacle_speed_max_mps,
+          packed.robot_radius_m, float(STATIC_SPEED_MPS), packed.any_brake,
+          t.sizes, t.offsets, t.low, t.high, t.circular, t.mf, t.table, t.table_min,
+          t.table_max, t.fallback, t.eps,
+          o.sizes, o.offsets, o.low, o.high, o.circular, o.mf, o.table, o.table_min,
+          o.table_max, o.fallback, o.eps,
+          MODE_TFLC, MODE_OAFLC, MODE_ARRIVED, wheels, mode, bad)
+    if bad[0] >= 0:
+        system, k = (t, bad[1]) if bad[1] < len(t.input_names) else (o, bad[1] - len(t.input_names))
+        raise ValueError(f"{system.name}: input {system.input_names[k]!r} is not finite "
+                         f"(episode {bad[0]})")
+    return wheels, mode
+
+
+@numba.njit(cache=True, inline="always")
+def _wrap(angle: float) -> float:
+    """Angle into [-pi, pi), as ``np.mod(angle + pi, 2 pi) - pi``."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@numba.njit(cache=True, inline="always")
+def _trapezoid(x: float, mf) -> float:
+    """``fuzzynav.fis.membership.trapezoid_membership`` of one input in one label."""
+    rise = (x - mf[0]) * mf[2] + mf[4]
+    fall = (mf[1] - x) * mf[3] + mf[5]
+    return min(max(min(rise, fall), 0.0), 1.0)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _infer(x, sizes, offsets, low, high, circular, mf, table, table_min, table_max, fallback,
+           eps, mu, nonzero, count, out):
+    """Weighted-average product inference of one input vector ``x`` (I,) with one row's
+    (L, 8) trapezoids and (O, N) table into ``out`` (O,); ``mu`` (L,), ``nonzero`` (L,) and
+    ``count`` (I,) are scratch. Returns -1, or the first input that is not finite (``out`` is
+    then untouched)."""
+    n_in = sizes.shape[0]
+    total = 1.0
+    for k in range(n_in):
+        v = x[k]
+        if not math.isfinite(v):
+            return k
+        lo, hi = low[k], high[k]
+        if circular[k]:
+            v = lo + (v - lo) % (hi - lo)
+        else:
+            v = min(max(v, lo), hi)
+        period = hi - lo
+        s = 0.0
+        n = 0
+        for m in range(sizes[k]):
+            j = offsets[k] + m
+            value = _trapezoid(v, mf[j])
+            if circular[k]:
+                value = max(max(value, _trapezoid(v - period, mf[j])),
+                            _trapezoid(v + period, mf[j]))
+            mu[j] = value
+            s += value
+            if value != 0.0:
+                nonzero[offsets[k] + n] = m
+                n += 1
+        count[k] = n
+        total *= s
+    n_out = table.shape[0]
+    if not total > eps:
+        for q in range(n_out):
+            out[q] = fallback[q]
+        return -1
+    for q in range(n_out):
+        out[q] = 0.0
+    # An odometer over the touched labels of each input, the last input fastest (C order);
+    # every input touches one at least, or the total would be 0.
+    digit = np.zeros(n_in, np.int64)
+    while True:
+        w = 1.0
+        rule = 0
+        for k in range(n_in):
+            m = nonzero[offsets[k] + digit[k]]
+            w *= mu[offsets[k] + m]
+            rule = rule * sizes[k] + m
+        for q in range(n_out):
+            out[q] += w * table[q, rule]
+        k = n_in - 1
+        while k >= 0:
+            digit[k] += 1
+            if digit[k] < count[k]:
+                break
+            digit[k] = 0
+            k -= 1
+        if k < 0:
+            break
+    for q in range(n_out):
+        out[q] = min(max(out[q] / total, table_min[q]), table_max[q])
+    return -1
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _hull_contains(along, lateral, r1, x, r2) -> bool:
+    """``fuzzynav.controllers.zones.hull_contains_along`` of one point."""
+    d = r2 - r1
+    x_safe = x if x > 0 else 1.0
+    kappa = min(max(d / x_safe, -1.0), 1.0)
+    if x <= abs(d) or x <= 0:
+        lam = 1.0 if d > 0 else 0.0
+    else:
+        lam = (along + kappa * lateral / math.sqrt(max(1.0 - kappa * kappa, 1e-300))) / x_safe
+        lam = min(max(lam, 0.0), 1.0)
+    da = along - lam * x
+    return math.sqrt(da * da + lateral * lateral) - (r1 + lam * d) <= 0.0
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _step(pose, speed, target, arrived, centre, radius_k, velocity, valid, zone, v_omax,
+          robot_radius, static_speed, any_brake,
+          t_sizes, t_offsets, t_low, t_high, t_circular, t_mf, t_table, t_min, t_max,
+          t_fallback, t_eps,
+          o_sizes, o_offsets, o_low, o_high, o_circular, o_mf, o_table, o_min, o_max,
+          o_fallback, o_eps,
+          mode_tflc, mode_oaflc, mode_arrived, wheels, mode, bad):
+    batch, k_slots = valid.shape
+    t_rows, o_rows, z_rows = t_mf.shape[0], o_mf.shape[0], zone.shape[0]
+    n_t_in = t_sizes.shape[0]
+    t_mu, t_nz = np.empty(t_mf.shape[1]), np.empty(t_mf.shape[1], np.int64)
+    o_mu, o_nz = np.empty(o_mf.shape[1]), np.empty(o_mf.shape[1], np.int64)
+    t_count, o_count = np.empty(n_t_in, np.int64), np.empty(o_sizes.shape[0], np.int64)
+    x_t, x_o = np.empty(2), np.empty(3)
+    out, blend = np.empty(2), np.empty(2)
+    for b in range(batch):
+        z = zone[b % z_rows]
+        gamma, horizon, bias, least = z[0], z[1], z[2], z[3]
+        brake, margin, r_o, kappa = z[4], z[5], z[6], z[7]
+        px, py, heading = pose[b, 0], pose[b, 1], pose[b, 2]
+        cos_h, sin_h = math.cos(heading), math.sin(heading)
+        robot_speed = max(speed[b], 0.0)
+
+        # TFLC: error angle and distance to the waypoint (tflc_inputs).
+        dx, dy = target[b, 0] - px, target[b, 1] - py
+        x_t[0] = _wrap(math.atan2(dy, dx) - heading)
+        x_t[1] = math.sqrt(dx * dx + dy * dy)
+        row = b % t_rows
+        k_bad = _infer(x_t, t_sizes, t_offsets, t_low, t_high, t_circular, t_mf[row],
+                       t_table[row], t_min[row], t_max[row], t_fallback, t_eps, t_mu, t_nz,
+                       t_count, out)
+        if k_bad >= 0:
+            if bad[0] < 0:
+                bad[0], bad[1] = b, k_bad
+            continue
+        left, right = out[0], out[1]
+
+        # The zones (Eqs. 10-14), the OAFLC blend and the brake's free travel, per slot.
+        blend[0] = blend[1] = 0.0
+        norm = 0.0
+        engaged = False
+        gap = math.inf
+        reach_extra = robot_radius
+        for k in range(k_slots):
+            rx, ry = centre[b, k, 0] - px, centre[b, k, 1] - py
+            along = rx * cos_h + ry * sin_h
+            lateral = abs(ry * cos_h - rx * sin_h)
+            if not valid[b, k]:
+                continue
+            reach = radius_k[b, k] + reach_extra  # the brake's contact distance [m]
+            if along > 0 and lateral < reach:
+                travel = along - math.sqrt(max(reach * reach - lateral * lateral, 0.0)) - margin
+                gap = min(gap, travel)
+            rad = max(radius_k[b, k], r_o)
+            r1 = rad + robot_radius + gamma  # Eq. (10)
+            x = robot_speed * horizon  # Eq. (11)
+            grow = kappa * r1
+            if not _hull_contains(along, lateral, r1, x, v_omax * horizon + grow):  # Eq. (12)
+                continue
+            ux, uy = velocity[b, k, 0], velocity[b, k, 1]
+            v_o = math.sqrt(ux * ux + uy * uy)
+            if not _hull_contains(along, lateral, r1, x, min(v_o, v_omax) * horizon + grow):
+                continue  # Eq. (14)
+            clear = math.sqrt(along * along + lateral * lateral) - rad
+            weight = 1.0 / max(clear, _NEAR_FLOOR_M)
+            # OAFLC inputs (oaflc_inputs), P_o moved to the passing side.
+            bearing = _wrap(math.atan2(ry, rx) - heading)
+            x_o[0] = v_o
+            x_o[2] = _wrap(math.atan2(uy, ux) - heading) if v_o >= static_speed else -math.pi
+            signed = ry * cos_h - rx * sin_h
+            wx = cos_h * ux + sin_h * uy - robot_speed
+            wy = cos_h * uy - sin_h * ux
+            ww = wx * wx + wy * wy
+            t_close = min(max(-(along * wx + signed * wy) / (ww if ww > 0 else 1.0), 0.0),
+                          horizon)
+            side = 1.0 if signed + wy * t_close + bias >= 0 else -1.0
+            x_o[1] = side * max(abs(bearing), least) if abs(bearing) <= math.pi / 2 else bearing
+            row = b % o_rows
+            k_bad = _infer(x_o, o_sizes, o_offsets, o_low, o_high, o_circular, o_mf[row],
+                           o_table[row], o_min[row], o_max[row], o_fallback, o_eps, o_mu, o_nz,
+                           o_count, out)
+            if k_bad >= 0:
+                if bad[0] < 0:
+                    bad[0], bad[1] = b, n_t_in + k_bad
+                continue
+            blend[0] += weight * out[0]
+            blend[1] += weight * out[1]
+            norm += weight
+            engaged = True
+        if engaged:
+            left, right = blend[0] / norm, blend[1] / norm
+
+        if any_brake:  # forward speed <= free travel / brake time; the turn is kept
+            cap = max(gap, 0.0) / brake if brake > 0 else math.inf
+            forward = min(0.5 * (left + right), cap)
+            turn = 0.5 * (right - left)
+            left, right = forward - turn, forward + turn
+        if arrived[b]:
+            wheels[b, 0] = wheels[b, 1] = 0.0
+            mode[b] = mode_arrived
+        else:
+            wheels[b, 0], wheels[b, 1] = left, right
+            mode[b] = mode_oaflc if engaged else mode_tflc
