@@ -25,6 +25,8 @@ search:
   sampler: {type: cmaes, sigma0: 0.15}
   generations: 75
   population: 20
-  n_validate: 10               # best trials by training cost re-run on validation
+  n_validate: 0                # best trials by training cost re-run on validation: none, the
+  mean_windows: [1, 5, 15]     #   lucky ones; the recombined means of the last 1, 5 and 15
+                               #   generations are (tuning/export.py)
   seed: 0
 n_jobs: 2

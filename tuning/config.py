@@ -221,7 +221,10 @@ class SearchConfig:
     population: int = spec(16, ge=4)  # P, candidates evaluated together in one batch
     seed: int = spec(0, ge=0)  # this worker's seed (sampler and training scenarios)
     objectives: tuple[str, ...] = ("cost",)  # minimised; several only with nsga2 (or tpe)
-    n_validate: int = spec(5, ge=1)  # best trials by training cost re-run on validation
+    n_validate: int = spec(5, ge=0)  # best trials by training cost re-run on validation
+    # Also re-run on validation: the recombined mean of the last N generations for each N here
+    # (single objective; tuning/export.py). () for none.
+    mean_windows: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         if not self.objectives:
@@ -238,6 +241,13 @@ class SearchConfig:
             raise ValueError("search.objectives: CMA-ES minimises one objective; use nsga2")
         if isinstance(self.sampler, Nsga2Sampler) and not many:
             raise ValueError("search.objectives: nsga2 needs at least two objectives")
+        for window in self.mean_windows:
+            if not 1 <= window <= self.generations:
+                raise ValueError(f"search.mean_windows: {window} must lie in [1, generations = "
+                                 f"{self.generations}]")
+        if not many and self.n_validate == 0 and not self.mean_windows:
+            raise ValueError("search.n_validate must be >= 1 when search.mean_windows is empty "
+                             "(validation needs a candidate)")
 
     @property
     def budget(self) -> int:

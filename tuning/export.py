@@ -1,8 +1,17 @@
 """What a run leaves in ``results/<name>/`` once its search stops (finished or interrupted).
 
-Selection follows the splits' roles: the best trials by training cost (plus the warm start)
-are re-evaluated together on the validation scenarios, the best there is exported, and that
+Selection follows the splits' roles: the candidates (below, plus the warm start) are
+re-evaluated together on the validation scenarios, the best there is exported, and that
 controller and the warm start are evaluated on the test scenarios, which the search never saw.
+
+The candidates are the ``search.n_validate`` best trials by training cost (the Pareto set with
+several objectives) and, for each N in ``search.mean_windows``, the *recombined mean* of the
+last N generations: each generation's better half by training cost, weighted as CMA-ES weights
+its mean update (log-rank weights, so the one-generation mean is the mean CMA-ES moves to),
+averaged over the N generations. A trial's training cost is one draw of a noisy estimate (a few
+contacts in P x S episodes decide its rank), so the best trials by training cost are the lucky
+ones, and the best of them on validation is luckier again; the mean averages that noise out,
+which is why noisy evolution strategies recommend it rather than the best sample.
 
 Files: ``controller.json`` (the selected controller), ``metrics.json`` (per-split metrics of
 the selected controller beside the warm start), ``report.md`` (the same as a table),
@@ -32,7 +41,8 @@ from tuning.objective import Evaluation, Objective, Split
 from tuning.storage import redact_url
 from tuning.study import trial_vector
 
-__all__ = ["PACKAGES", "Selection", "export_results", "package_versions", "write_json"]
+__all__ = ["PACKAGES", "Selection", "export_results", "package_versions", "recombined_mean",
+           "write_json"]
 
 PACKAGES = ("fuzzynav", "numpy", "scipy", "optuna", "cmaes", "joblib", "cvxpy", "pyyaml",
             "matplotlib", "tqdm", "psycopg2-binary", "sqlalchemy")
@@ -42,9 +52,17 @@ PACKAGES = ("fuzzynav", "numpy", "scipy", "optuna", "cmaes", "joblib", "cvxpy", 
 class Selection:
     """The exported controller and where it came from."""
 
-    trial: int  # the study's trial number
+    trial: int | None  # the study's trial number; None for a recombined mean
     x: np.ndarray  # (D,) its vector
     metrics: dict[str, Any]  # split -> {"tuned": {...}, "baseline": {...}}
+    label: str = ""  # "trial 12", or "mean of generations 60-74"
+
+
+@dataclass(frozen=True)
+class _Candidate:
+    label: str
+    x: np.ndarray  # (D,)
+    trial: FrozenTrial | None  # None: a recombined mean
 
 
 def package_versions(names: tuple[str, ...] = PACKAGES) -> dict[str, str | None]:
@@ -84,8 +102,8 @@ def export_results(
     pareto = _pareto_trials(study, complete) if many else []
     if many:
         _write_pareto(objective, study, pareto, complete, names, run_dir)
-    candidates = _candidates(config, complete, pareto)
-    X = np.stack([trial_vector(t, names) for t in candidates])
+    candidates = _candidates(config, complete, pareto, names)
+    X = np.stack([c.x for c in candidates])
     baseline = np.asarray(objective.x0, dtype=float)[None, :]
     validation = objective.evaluate(np.vstack([X, baseline]), _split_seed(config, "validation"),
                                     "validation")
@@ -94,18 +112,22 @@ def export_results(
     chosen = candidates[best]
     test = objective.evaluate(np.vstack([X[best:best + 1], baseline]),
                               _split_seed(config, "test"), "test")
-    train_row = {"cost": chosen.values[0] if not many else None,
-                 "values": list(chosen.values), **chosen.user_attrs.get("metrics", {})}
+    trial = chosen.trial
+    train_row = ({} if trial is None else
+                 {"cost": trial.values[0] if not many else None, "values": list(trial.values),
+                  **trial.user_attrs.get("metrics", {})})
     metrics = {
         "study": study.study_name,
-        "selected_trial": chosen.number,
+        "selected_trial": None if trial is None else trial.number,
+        "selected": chosen.label,
         "n_complete": len(complete),
         "interrupted": interrupted,
         "objectives": list(objective.objective_names),
         "train": {"tuned": train_row},
         "validation": {"tuned": _row(config, validation, best),
                        "baseline": _row(config, validation, -1),
-                       "candidates": [t.number for t in candidates]},
+                       "candidates": [c.label for c in candidates],
+                       "candidate_costs": [float(v) for v in cost[:-1]]},
         "test": {"tuned": _row(config, test, 0), "baseline": _row(config, test, 1)},
     }
     write_json(run_dir / "metrics.json", metrics)
@@ -115,13 +137,15 @@ def export_results(
     draw = getattr(objective, "draw", None)
     if draw is not None:
         draw(X[best], run_dir, _split_seed(config, "test"))
-    return Selection(trial=chosen.number, x=X[best], metrics=metrics)
+    return Selection(trial=None if trial is None else trial.number, x=X[best], metrics=metrics,
+                     label=chosen.label)
 
 
-def _candidates(config: TuneConfig, complete: list[FrozenTrial],
-                pareto: list[FrozenTrial]) -> list[FrozenTrial]:
-    """The trials re-run on validation: the Pareto set, or the best by training value; plus
-    the warm start, so that the export is never worse on validation than where it began."""
+def _candidates(config: TuneConfig, complete: list[FrozenTrial], pareto: list[FrozenTrial],
+                names: tuple[str, ...]) -> list[_Candidate]:
+    """What is re-run on validation (module docstring): the Pareto set, or the best trials by
+    training value and the recombined means; plus the warm start, so that the export is never
+    worse on validation than where it began."""
     if pareto:
         chosen = list(pareto)
     else:
@@ -131,7 +155,42 @@ def _candidates(config: TuneConfig, complete: list[FrozenTrial],
     for t in warm[:1]:
         if t.number not in {c.number for c in chosen}:
             chosen.append(t)
-    return chosen
+    out = [_Candidate(f"trial {t.number}", trial_vector(t, names), t) for t in chosen]
+    if not pareto:
+        for window in config.search.mean_windows:
+            mean = recombined_mean(complete, names, window)
+            if mean is not None:
+                out.insert(len(out) - len(warm[:1]), _Candidate(mean[0], mean[1], None))
+    return out
+
+
+def recombined_mean(trials: list[FrozenTrial], names: tuple[str, ...],
+                    window: int) -> tuple[str, np.ndarray] | None:
+    """The label and (D,) vector of the recombined mean of the last ``window`` generations
+    (module docstring), or None if no generation has two finite trials.
+
+    Generation g's mean is ``sum_i w_i x_(i)`` over its better half ``mu = P // 2`` ranked by
+    the first objective, with ``w_i`` proportional to ``ln(mu + 1/2) - ln(i)`` (CMA-ES's
+    default recombination weights).
+    """
+    by_generation: dict[int, list[FrozenTrial]] = {}
+    for t in trials:
+        g = t.user_attrs.get("generation")
+        if g is not None and not t.user_attrs.get("warm_start") and math.isfinite(t.values[0]):
+            by_generation.setdefault(int(g), []).append(t)
+    generations = sorted(g for g, ts in by_generation.items() if len(ts) >= 2)[-window:]
+    if not generations:
+        return None
+    means = []
+    for g in generations:
+        ranked = sorted(by_generation[g], key=lambda t: t.values[0])
+        mu = len(ranked) // 2
+        w = np.log(mu + 0.5) - np.log(np.arange(1, mu + 1))
+        x = np.stack([trial_vector(t, names) for t in ranked[:mu]])  # (mu, D)
+        means.append(w @ x / w.sum())
+    first, last = generations[0], generations[-1]
+    span = f"generation {last}" if first == last else f"generations {first}-{last}"
+    return f"mean of {span}", np.mean(means, axis=0)
 
 
 def _pareto_trials(study: optuna.Study, complete: list[FrozenTrial]) -> list[FrozenTrial]:
@@ -178,8 +237,9 @@ def _split_seed(config: TuneConfig, split: Split) -> int:
 def _report(config: TuneConfig, metrics: dict[str, Any]) -> str:
     columns = ["cost", "success", "collision", "timeout", "path_ratio"]
     lines = [f"# {config.name}: tuned controller against the warm start", "",
-             f"Selected trial {metrics['selected_trial']} of {metrics['n_complete']} complete "
-             f"trials (study `{metrics['study']}`), chosen on the validation split.", "",
+             f"Selected {metrics['selected']} of {metrics['n_complete']} complete trials "
+             f"(study `{metrics['study']}`), chosen on the validation split among "
+             f"{', '.join(metrics['validation']['candidates'])}.", "",
              "| split | controller | scenarios | " + " | ".join(columns) + " |",
              "|---|---|---|" + "---|" * len(columns)]
     for split in ("validation", "test"):

@@ -1,6 +1,6 @@
-"""Which implementation of the hot kernels (ray casting, scan clustering, track association)
-runs: ``"numpy"``, the reference, or ``"numba"``, the same algorithm compiled (the optional
-``fast`` extra).
+"""Which implementation of the hot kernels (ray casting, scan clustering, track association, and
+the fuzzy navigator's step in the simulator) runs: ``"numpy"``, the reference, or ``"numba"``,
+the same algorithm compiled (the optional ``fast`` extra).
 
 ``backend=None`` means automatic: the environment variable ``FUZZYNAV_NUMBA`` forces it (``0``:
 numpy, ``1``: numba, an error if numba is missing); unset, numba is used when it is installed.

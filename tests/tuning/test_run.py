@@ -28,7 +28,8 @@ def test_a_run_writes_every_output(make_config) -> None:
     assert metrics["validation"]["baseline"]["n_scenarios"] == 6
     # chosen on validation among the best trials and the warm start, so never worse there
     assert metrics["validation"]["tuned"]["cost"] <= metrics["validation"]["baseline"]["cost"]
-    assert 0 in metrics["validation"]["candidates"]
+    assert "trial 0" in metrics["validation"]["candidates"]
+    assert metrics["selected"] == f"trial {metrics['selected_trial']}"
     run = json.loads((out / "run.json").read_text())
     assert run["versions"]["optuna"] == optuna.__version__ and run["versions"]["numpy"]
     assert run["seeds"]["validation"] == 2 and len(run["seeds"]["generations"]) == 4
@@ -37,6 +38,22 @@ def test_a_run_writes_every_output(make_config) -> None:
     controller = json.loads((out / "controller.json").read_text())
     assert set(controller["coordinates"]) == {"c0", "c1", "c2", "c3"}
     assert (out / "history.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_recombined_means_are_validated_and_can_be_exported(make_config) -> None:
+    config = make_config(search={"generations": 3, "n_validate": 0, "mean_windows": [1, 3]})
+    result = run_tuning(config, sphere_objective(config), progress=False)
+    metrics = json.loads((result.run_dir / "metrics.json").read_text())
+    candidates = metrics["validation"]["candidates"]
+    assert candidates == ["mean of generation 3", "mean of generations 1-3", "trial 0"]
+    assert len(metrics["validation"]["candidate_costs"]) == 3
+    assert metrics["selected"] in candidates
+    assert metrics["validation"]["tuned"]["cost"] == min(metrics["validation"]["candidate_costs"])
+    assert result.selection is not None and result.selection.label == metrics["selected"]
+    if metrics["selected_trial"] is None:  # a mean: no training row of its own
+        assert metrics["train"]["tuned"] == {}
+    report = (result.run_dir / "report.md").read_text()
+    assert f"Selected {metrics['selected']} of" in report
 
 
 def test_nsga2_run_exports_the_pareto_set(make_config) -> None:
