@@ -7,8 +7,9 @@ parameter vector differs: the baseline's named weights in their unit box
 (``fuzzynav.baselines.DwaCodec``). The loop is :func:`tuning.study.run_search`; the study lives
 in its own journal, ``<run dir>/<baseline>-journal.log``, so rerunning resumes it and the
 controller's study is never touched. Selection follows ``tuning.export``: the best
-``search.n_validate`` trials by training cost and the warm start are re-run on the validation
-split and the best there is written to ``<run dir>/<baseline>.json``;
+``search.n_validate`` trials by training cost, the recombined means of ``search.mean_windows``
+and the warm start are re-run on the validation split and the best there is written to
+``<run dir>/<baseline>.json``;
 ``<run dir>/<baseline>-report.md`` puts its validation and test metrics beside the defaults'.
 
 Each generation is one batched rollout of population x scenarios (:class:`DwaEpisodes`), split
@@ -127,6 +128,7 @@ def tune_baseline(config: TuneConfig, name: str = "dwa", progress: bool | None =
     from optuna.trial import TrialState
     from tqdm import tqdm
 
+    from tuning.export import recombined_mean
     from tuning.storage import claim_journal, open_storage
     from tuning.study import run_search, trial_vector
 
@@ -151,7 +153,14 @@ def tune_baseline(config: TuneConfig, name: str = "dwa", progress: bool | None =
         raise RuntimeError("no trial completed")
     trials.sort(key=lambda t: t.values[0])
     chosen = trials[: config.search.n_validate]
-    X = np.vstack([trial_vector(t, objective.names) for t in chosen] + [objective.x0])
+    labels = [f"trial {t.number}" for t in chosen]
+    rows = [trial_vector(t, objective.names) for t in chosen]
+    for window in config.search.mean_windows:
+        mean = recombined_mean(trials, tuple(objective.names), window)
+        if mean is not None:
+            labels.append(mean[0])
+            rows.append(mean[1])
+    X = np.vstack([*rows, objective.x0])
     validation = objective.evaluate(X, config.scenarios.validation.seed, "validation")
     values = np.asarray(validation.values, dtype=float).reshape(len(X), -1)[:, 0]
     values = np.where(np.isnan(values), np.inf, values)
@@ -163,8 +172,9 @@ def tune_baseline(config: TuneConfig, name: str = "dwa", progress: bool | None =
         "study": tuned.storage.study,
         "complete_trials": outcome.n_complete,
         "budget": config.search.budget,
-        "trial": None if best == len(chosen) else chosen[best].number,
-        "train_cost": None if best == len(chosen) else float(chosen[best].values[0]),
+        "selected": labels[best] if best < len(labels) else "defaults",
+        "trial": chosen[best].number if best < len(chosen) else None,
+        "train_cost": float(chosen[best].values[0]) if best < len(chosen) else None,
         "validation_cost": float(values[best]),
         "validation_cost_of_defaults": float(values[-1]),
         "validation_metrics": summary,
@@ -223,8 +233,8 @@ def _write_report(path: Path, config: TuneConfig, name: str, provenance: dict[st
         "",
         f"Study `{provenance['study']}`: {provenance['complete_trials']} complete trials "
         f"(budget {provenance['budget']}); selected "
-        + ("the default weights" if provenance["trial"] is None
-           else f"trial {provenance['trial']}")
+        + ("the default weights" if provenance["selected"] == "defaults"
+           else provenance["selected"])
         + f" on the validation split. Weights: `{name}.json`.",
         "",
     ]

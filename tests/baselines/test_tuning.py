@@ -86,6 +86,21 @@ def test_tune_baseline_writes_valid_weights_and_resumes(tmp_path: Path) -> None:
     assert doc["provenance"]["complete_trials"] == 5  # resumed a finished study: no new trials
 
 
+def test_tune_baseline_validates_the_recombined_mean(tmp_path: Path) -> None:
+    path = _config(tmp_path)
+    data = yaml.safe_load(path.read_text())
+    data["search"].update({"n_validate": 0, "mean_windows": [1]})
+    path.write_text(yaml.safe_dump(data))
+    assert main(["tune-baseline", "dwa", str(path), "--no-progress"]) == 0
+    run_dir = tmp_path / "results" / "tiny"
+    provenance = json.loads((run_dir / "dwa.json").read_text())["provenance"]
+    assert provenance["selected"] in ("mean of generation 1", "defaults")
+    assert provenance["trial"] is None and provenance["train_cost"] is None
+    report = (run_dir / "dwa-report.md").read_text()
+    assert ("selected mean of generation 1 on" in report
+            or "selected the default weights on" in report)
+
+
 def test_benchmark_times_a_generation_beside_the_controllers(tmp_path: Path, capsys) -> None:
     assert main(["tune-baseline", "dwa", str(_config(tmp_path)), "--benchmark"]) == 0
     out = capsys.readouterr().out
