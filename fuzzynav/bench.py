@@ -87,8 +87,11 @@ def _closed_loop(s: BenchSizes) -> dict[str, Any]:
     from fuzzynav.sim.policies import navigator_policy
 
     navigator = _paper_file().navigator()  # one shared controller, any batch size
+    def policy(batch: int, backend: str):
+        return navigator_policy(navigator, backend)
+
     return bench_closed_loop(batch_sizes=s.batch_sizes, n_steps=s.sim_steps,
-                             policy_factory=lambda batch: navigator_policy(navigator),
+                             policy_factory=policy,
                              n_beams=s.n_beams, n_moving=s.n_moving,
                              loop_episodes=s.loop_episodes, memory_batch=None)
 

@@ -26,12 +26,12 @@ from fuzzynav.sim.policies import go_to_target_policy, navigator_policy  # noqa:
 
 def _policy_factory(name: str):
     if name == "stand-in":
-        return lambda batch: go_to_target_policy()
+        return lambda batch, backend: go_to_target_policy()
     from fuzzynav.controllers import FuzzyNavigator, paper_baseline
     from fuzzynav.params import ControllerLimits
 
     navigator = FuzzyNavigator.from_params(paper_baseline(), ControllerLimits())
-    return lambda batch: navigator_policy(navigator)
+    return lambda batch, backend: navigator_policy(navigator, backend)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -4,10 +4,11 @@ loop over the same code, and peak memory at the largest batch.
 A robot-step is one control period of one episode: scan, perception, policy, limits,
 kinematics, encoders, dead-reckoning, obstacle motion, contact check and metrics. The world is
 the warehouse generator with ``n_moving`` people and forklifts and no pallets. The policy comes
-from ``policy_factory(batch) -> Policy`` so that the fuzzy navigator can be plugged in; the
-default is the go-to-target stand-in. Call with OMP/OPENBLAS threads set to 1 for one-core
-numbers (``scripts/bench_sim.py`` does). Each backend (numpy, the reference, and numba when
-installed) is measured in the same run, with its own loop reference.
+from ``policy_factory(batch, backend) -> Policy`` so that the fuzzy navigator can be plugged
+in (built for the backend being measured); the default is the go-to-target stand-in. Call
+with OMP/OPENBLAS threads set to 1 for one-core numbers (``scripts/bench_sim.py`` does). Each
+backend (numpy, the reference, and numba when installed) is measured in the same run, with its
+own loop reference.
 """
 
 from __future__ import annotations
@@ -51,7 +52,7 @@ def _run(config: RolloutConfig, world: World, policy: Policy, n_steps: int, seed
 def bench_closed_loop(
     batch_sizes: Sequence[int] = (1, 16, 64, 256, 1024, 4096),
     n_steps: int = 20,
-    policy_factory: Callable[[int], Policy] | None = None,
+    policy_factory: Callable[[int, str], Policy] | None = None,
     n_beams: int = 400,
     n_moving: int = 10,
     loop_episodes: int = 8,
@@ -70,7 +71,7 @@ def bench_closed_loop(
     """
     if backends is None:
         backends = ("numpy", "numba") if numba_available() else ("numpy",)
-    policy_factory = policy_factory or (lambda batch: go_to_target_policy())
+    policy_factory = policy_factory or (lambda batch, backend: go_to_target_policy())
     largest = max(list(batch_sizes) + [memory_batch or 0, loop_episodes])
     world_all = bench_world(largest, n_moving, seed)
     results = {}
@@ -86,27 +87,27 @@ def bench_closed_loop(
 
 
 def _bench_backend(config: RolloutConfig, world_all: World, batch_sizes: Sequence[int],
-                   n_steps: int, policy_factory: Callable[[int], Policy], loop_episodes: int,
+                   n_steps: int, policy_factory: Callable[[int, str], Policy], loop_episodes: int,
                    memory_batch: int | None, seed: int) -> dict:
     rows = []
     for b in batch_sizes:
         world = take_episodes(world_all, slice(0, b))
-        _run(config, world, policy_factory(b), 1, seed)  # warm-up (and compilation)
+        _run(config, world, policy_factory(b, config.backend), 1, seed)  # warm-up (and compilation)
         steps = max(2, min(n_steps, int(20_000 / b) + 2))
-        sec = _run(config, world, policy_factory(b), steps, seed)
+        sec = _run(config, world, policy_factory(b, config.backend), steps, seed)
         rows.append({"batch": b, "steps": steps, "seconds": sec,
                      "robot_steps_per_s": b * steps / sec})
     loop_sec = 0.0
     for e in range(loop_episodes):
         one = take_episodes(world_all, [e])
-        loop_sec += _run(config, one, policy_factory(1), n_steps, seed + e)
+        loop_sec += _run(config, one, policy_factory(1, config.backend), n_steps, seed + e)
     loop = {"episodes": loop_episodes, "steps": n_steps, "seconds": loop_sec,
             "robot_steps_per_s": loop_episodes * n_steps / loop_sec}
     memory = None
     if memory_batch:
         world = take_episodes(world_all, slice(0, memory_batch))
         tracemalloc.start()
-        _run(config, world, policy_factory(memory_batch), 2, seed)
+        _run(config, world, policy_factory(memory_batch, config.backend), 2, seed)
         _, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
         memory = {"batch": memory_batch, "traced_peak_mib": peak / 2**20,
