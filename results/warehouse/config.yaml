@@ -70,7 +70,11 @@ search:
   seed: 0
   objectives:
   - cost
-  n_validate: 10
+  n_validate: 0
+  mean_windows:
+  - 1
+  - 5
+  - 15
 storage:
   url: null
   study: null
