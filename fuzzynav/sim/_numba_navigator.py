@@ -52,6 +52,11 @@ class PackedSystem:
     fallback: np.ndarray  # (O,)
     eps: float
 
+    def arrays(self) -> tuple:
+        """What the compiled inference reads, in the order ``_infer`` unpacks it."""
+        return (self.sizes, self.offsets, self.low, self.high, self.circular, self.mf,
+                self.table, self.table_min, self.table_max, self.fallback, self.eps)
+
 
 @dataclass(frozen=True)
 class PackedNavigator:
@@ -144,12 +149,8 @@ def step(packed: PackedNavigator, pose: np.ndarray, speed_mps: np.ndarray,
     _step(c(pose, f64), c(speed_mps, f64), c(target_xy, f64), c(arrived, np.bool_),
           c(obstacles.centre_xy, f64), c(obstacles.radius_m, f64), c(obstacles.velocity_xy, f64),
           c(obstacles.valid, np.bool_), packed.zone, packed.obstacle_speed_max_mps,
-          packed.robot_radius_m, float(STATIC_SPEED_MPS), packed.any_brake,
-          t.sizes, t.offsets, t.low, t.high, t.circular, t.mf, t.table, t.table_min,
-          t.table_max, t.fallback, t.eps,
-          o.sizes, o.offsets, o.low, o.high, o.circular, o.mf, o.table, o.table_min,
-          o.table_max, o.fallback, o.eps,
-          MODE_TFLC, MODE_OAFLC, MODE_ARRIVED, wheels, mode, bad)
+          packed.robot_radius_m, float(STATIC_SPEED_MPS), packed.any_brake, t.arrays(),
+          o.arrays(), MODE_TFLC, MODE_OAFLC, MODE_ARRIVED, wheels, mode, bad)
     if bad[0] >= 0:
         system, k = (t, bad[1]) if bad[1] < len(t.input_names) else (o, bad[1] - len(t.input_names))
         raise ValueError(f"{system.name}: input {system.input_names[k]!r} is not finite "
@@ -172,12 +173,22 @@ def _trapezoid(x: float, mf) -> float:
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _infer(x, sizes, offsets, low, high, circular, mf, table, table_min, table_max, fallback,
-           eps, mu, nonzero, count, out):
-    """Weighted-average product inference of one input vector ``x`` (I,) with one row's
-    (L, 8) trapezoids and (O, N) table into ``out`` (O,); ``mu`` (L,), ``nonzero`` (L,) and
-    ``count`` (I,) are scratch. Returns -1, or the first input that is not finite (``out`` is
-    then untouched)."""
+def _scratch(system):
+    """``_infer``'s work arrays for one system: memberships (L,), touched labels (L,), their
+    count per input (I,)."""
+    n_labels, n_in = system[5].shape[1], system[0].shape[0]
+    return np.empty(n_labels), np.empty(n_labels, np.int64), np.empty(n_in, np.int64)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _infer(x, system, b, scratch, out):
+    """Weighted-average product inference of one input vector ``x`` (I,) by episode ``b``'s
+    row of ``system`` (``PackedSystem.arrays``) into ``out`` (O,). Returns -1, or the first
+    input that is not finite (``out`` is then untouched)."""
+    sizes, offsets, low, high, circular, mf_rows, tables, mins, maxs, fallback, eps = system
+    row = b % mf_rows.shape[0]
+    mf, table, table_min, table_max = mf_rows[row], tables[row], mins[row], maxs[row]
+    mu, nonzero, count = scratch
     n_in = sizes.shape[0]
     total = 1.0
     for k in range(n_in):
@@ -189,7 +200,7 @@ def _infer(x, sizes, offsets, low, high, circular, mf, table, table_min, table_m
             v = lo + (v - lo) % (hi - lo)
         else:
             v = min(max(v, lo), hi)
-        period = hi - lo
+        period = hi - lo  # circular universes only
         s = 0.0
         n = 0
         for m in range(sizes[k]):
@@ -255,18 +266,12 @@ def _hull_contains(along, lateral, r1, x, r2) -> bool:
 
 @numba.njit(cache=True, error_model="numpy")
 def _step(pose, speed, target, arrived, centre, radius_k, velocity, valid, zone, v_omax,
-          robot_radius, static_speed, any_brake,
-          t_sizes, t_offsets, t_low, t_high, t_circular, t_mf, t_table, t_min, t_max,
-          t_fallback, t_eps,
-          o_sizes, o_offsets, o_low, o_high, o_circular, o_mf, o_table, o_min, o_max,
-          o_fallback, o_eps,
-          mode_tflc, mode_oaflc, mode_arrived, wheels, mode, bad):
+          robot_radius, static_speed, any_brake, tflc, oaflc, mode_tflc, mode_oaflc,
+          mode_arrived, wheels, mode, bad):
     batch, k_slots = valid.shape
-    t_rows, o_rows, z_rows = t_mf.shape[0], o_mf.shape[0], zone.shape[0]
-    n_t_in = t_sizes.shape[0]
-    t_mu, t_nz = np.empty(t_mf.shape[1]), np.empty(t_mf.shape[1], np.int64)
-    o_mu, o_nz = np.empty(o_mf.shape[1]), np.empty(o_mf.shape[1], np.int64)
-    t_count, o_count = np.empty(n_t_in, np.int64), np.empty(o_sizes.shape[0], np.int64)
+    z_rows = zone.shape[0]
+    n_t_in = tflc[0].shape[0]
+    t_scratch, o_scratch = _scratch(tflc), _scratch(oaflc)
     x_t, x_o = np.empty(2), np.empty(3)
     out, blend = np.empty(2), np.empty(2)
     for b in range(batch):
@@ -281,10 +286,7 @@ def _step(pose, speed, target, arrived, centre, radius_k, velocity, valid, zone,
         dx, dy = target[b, 0] - px, target[b, 1] - py
         x_t[0] = _wrap(math.atan2(dy, dx) - heading)
         x_t[1] = math.sqrt(dx * dx + dy * dy)
-        row = b % t_rows
-        k_bad = _infer(x_t, t_sizes, t_offsets, t_low, t_high, t_circular, t_mf[row],
-                       t_table[row], t_min[row], t_max[row], t_fallback, t_eps, t_mu, t_nz,
-                       t_count, out)
+        k_bad = _infer(x_t, tflc, b, t_scratch, out)
         if k_bad >= 0:
             if bad[0] < 0:
                 bad[0], bad[1] = b, k_bad
@@ -296,14 +298,13 @@ def _step(pose, speed, target, arrived, centre, radius_k, velocity, valid, zone,
         norm = 0.0
         engaged = False
         gap = math.inf
-        reach_extra = robot_radius
         for k in range(k_slots):
             rx, ry = centre[b, k, 0] - px, centre[b, k, 1] - py
             along = rx * cos_h + ry * sin_h
             lateral = abs(ry * cos_h - rx * sin_h)
             if not valid[b, k]:
                 continue
-            reach = radius_k[b, k] + reach_extra  # the brake's contact distance [m]
+            reach = radius_k[b, k] + robot_radius  # the brake's contact distance [m]
             if along > 0 and lateral < reach:
                 travel = along - math.sqrt(max(reach * reach - lateral * lateral, 0.0)) - margin
                 gap = min(gap, travel)
@@ -331,10 +332,7 @@ def _step(pose, speed, target, arrived, centre, radius_k, velocity, valid, zone,
                           horizon)
             side = 1.0 if signed + wy * t_close + bias >= 0 else -1.0
             x_o[1] = side * max(abs(bearing), least) if abs(bearing) <= math.pi / 2 else bearing
-            row = b % o_rows
-            k_bad = _infer(x_o, o_sizes, o_offsets, o_low, o_high, o_circular, o_mf[row],
-                           o_table[row], o_min[row], o_max[row], o_fallback, o_eps, o_mu, o_nz,
-                           o_count, out)
+            k_bad = _infer(x_o, oaflc, b, o_scratch, out)
             if k_bad >= 0:
                 if bad[0] < 0:
                     bad[0], bad[1] = b, n_t_in + k_bad
