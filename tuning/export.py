@@ -169,26 +169,33 @@ def recombined_mean(trials: list[FrozenTrial], names: tuple[str, ...],
     """The label and (D,) vector of the recombined mean of the last ``window`` generations
     (module docstring), or None if no generation has two finite trials.
 
+    A generation here is a batch evaluated on common scenarios (one ``generation_seed``), so
+    the batches of several workers are each ranked on their own.
+
     Generation g's mean is ``sum_i w_i x_(i)`` over its better half ``mu = P // 2`` ranked by
     the first objective, with ``w_i`` proportional to ``ln(mu + 1/2) - ln(i)`` (CMA-ES's
     default recombination weights).
     """
-    by_generation: dict[int, list[FrozenTrial]] = {}
+    # A generation is one batch on common scenarios: its generation seed (two workers of one
+    # study may number their batches alike, but never seed them alike).
+    batches: dict[tuple[int, int], list[FrozenTrial]] = {}
     for t in trials:
         g = t.user_attrs.get("generation")
         if g is not None and not t.user_attrs.get("warm_start") and math.isfinite(t.values[0]):
-            by_generation.setdefault(int(g), []).append(t)
-    generations = sorted(g for g, ts in by_generation.items() if len(ts) >= 2)[-window:]
-    if not generations:
+            key = (int(g), int(t.user_attrs.get("generation_seed", -1)))
+            batches.setdefault(key, []).append(t)
+    keys = sorted((k for k, ts in batches.items() if len(ts) >= 2),
+                  key=lambda k: (k[0], min(t.number for t in batches[k])))[-window:]
+    if not keys:
         return None
     means = []
-    for g in generations:
-        ranked = sorted(by_generation[g], key=lambda t: t.values[0])
+    for key in keys:
+        ranked = sorted(batches[key], key=lambda t: t.values[0])
         mu = len(ranked) // 2
         w = np.log(mu + 0.5) - np.log(np.arange(1, mu + 1))
         x = np.stack([trial_vector(t, names) for t in ranked[:mu]])  # (mu, D)
         means.append(w @ x / w.sum())
-    first, last = generations[0], generations[-1]
+    first, last = keys[0][0], keys[-1][0]
     span = f"generation {last}" if first == last else f"generations {first}-{last}"
     return f"mean of {span}", np.mean(means, axis=0)
 

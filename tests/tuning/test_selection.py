@@ -15,8 +15,9 @@ NAMES = ("a", "b")
 
 
 def _trial(number: int, generation: int | None, value: float, x: tuple[float, float],
-           warm: bool = False) -> optuna.trial.FrozenTrial:
-    attrs = {} if generation is None else {"generation": generation}
+           warm: bool = False, seed: int = 0) -> optuna.trial.FrozenTrial:
+    attrs = {} if generation is None else {"generation": generation,
+                                           "generation_seed": 1000 * generation + seed}
     if warm:
         attrs["warm_start"] = True
     trial = optuna.trial.create_trial(
@@ -63,6 +64,19 @@ def test_the_warm_start_non_finite_and_lone_trials_do_not_count():
     np.testing.assert_allclose(mean, [0.2, 0.2])  # mu = 1 of the two finite trials
     assert recombined_mean(trials[:1] + trials[4:], NAMES, 5) is None
     assert recombined_mean([_trial(0, None, 1.0, (0.1, 0.1))], NAMES, 1) is None
+
+
+def test_two_workers_batches_of_one_generation_number_are_ranked_apart():
+    """Worker A's batch and worker B's, both numbered 3, each on its own scenarios: each
+    batch's cheap half is recombined within the batch, then the two means averaged."""
+    a = [_trial(i, 3, v, (x, 0.0), seed=1) for i, (v, x) in enumerate([(1.0, 0.1), (2.0, 0.9)])]
+    b = [_trial(10 + i, 3, v, (x, 1.0), seed=2)
+         for i, (v, x) in enumerate([(5.0, 0.3), (9.0, 0.7)])]  # dearer scenarios
+    label, mean = recombined_mean(a + b, NAMES, 2)
+    assert label == "mean of generation 3"
+    np.testing.assert_allclose(mean, [0.5 * (0.1 + 0.3), 0.5], rtol=0, atol=1e-15)
+    # a window of one: the later batch alone
+    assert recombined_mean(a + b, NAMES, 1)[1].tolist() == [0.3, 1.0]
 
 
 @pytest.mark.parametrize("search, message", [
