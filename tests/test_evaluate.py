@@ -112,6 +112,18 @@ def test_a_root_seed_draws_another_set_of_scenarios(setup) -> None:
         split_scenarios(config, "test", 5, seed=-1)
 
 
+def test_the_json_names_where_the_scenarios_came_from(setup, capsys) -> None:
+    config, _ = setup
+    common = ["evaluate", "--baseline", "straight", "--config", str(config), "--episodes", "2",
+              "--json", "--no-report", "--no-progress"]
+    assert main(common) == 0
+    row = json.loads(capsys.readouterr().out)[0]
+    assert row["split"] == "test" and row["root_seed"] == load_config(config).scenarios.test.seed
+    assert main([*common, "--seed", "5000000"]) == 0
+    row = json.loads(capsys.readouterr().out)[0]
+    assert row["split"] is None and row["root_seed"] == 5_000_000
+
+
 def test_evaluate_writes_the_report(setup, tmp_path: Path) -> None:
     config, _ = setup
     out = tmp_path / "report"

@@ -88,7 +88,8 @@ def run(args: argparse.Namespace) -> int:
     result = evaluate_contenders(contenders, generators, settings, seeds, kinds,
                                  show=0 if args.no_report else args.show,
                                  progress=False if args.no_progress else None)
-    table = rows(result, contenders, args.split)
+    root = getattr(config.scenarios, args.split).seed if args.seed is None else args.seed
+    table = rows(result, contenders, args.split if args.seed is None else None, root)
     if args.json:
         print(json.dumps(table, indent=2))
     else:

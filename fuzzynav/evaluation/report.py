@@ -20,8 +20,12 @@ def _digest(seeds: np.ndarray) -> str:
     return hashlib.sha256(np.asarray(seeds, dtype=np.uint64).tobytes()).hexdigest()[:16]
 
 
-def rows(run: EvaluationRun, contenders: list[Contender], split: str) -> list[dict[str, Any]]:
+def rows(run: EvaluationRun, contenders: list[Contender], split: str | None,
+         root_seed: int) -> list[dict[str, Any]]:
     """One object per contender: rates with 95 % Wilson intervals, means, difficulty groups.
+
+    ``split`` names the config's split the scenarios come from, None for another root seed;
+    ``root_seed`` is the seed they were drawn from either way.
 
     ``compute_ms_per_step`` is the wall time inside the controller per robot-step, the batch's
     calls shared out over the episodes that drove in them [ms].
@@ -33,6 +37,7 @@ def rows(run: EvaluationRun, contenders: list[Contender], split: str) -> list[di
     for c in contenders:
         m = run.metrics[c.name]
         row: dict[str, Any] = {"name": c.name, "kind": c.kind, "source": c.note, "split": split,
+                               "root_seed": root_seed,
                                **summarise_episodes(m)}
         steps = max(run.robot_steps[c.name], 1)
         row["compute_ms_per_step"] = 1e3 * run.compute_s[c.name] / steps
