@@ -128,9 +128,9 @@ def tune_baseline(config: TuneConfig, name: str = "dwa", progress: bool | None =
     from optuna.trial import TrialState
     from tqdm import tqdm
 
-    from tuning.export import recombined_mean
+    from tuning.export import validation_candidates
     from tuning.storage import claim_journal, open_storage
-    from tuning.study import run_search, trial_vector
+    from tuning.study import run_search
 
     objective = objective or build_baseline_objective(config, name)
     tuned = _baseline_config(config, name)
@@ -151,20 +151,13 @@ def tune_baseline(config: TuneConfig, name: str = "dwa", progress: bool | None =
     trials = [t for t in outcome.study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))]
     if not trials:
         raise RuntimeError("no trial completed")
-    trials.sort(key=lambda t: t.values[0])
-    chosen = trials[: config.search.n_validate]
-    labels = [f"trial {t.number}" for t in chosen]
-    rows = [trial_vector(t, objective.names) for t in chosen]
-    for window in config.search.mean_windows:
-        mean = recombined_mean(trials, tuple(objective.names), window)
-        if mean is not None:
-            labels.append(mean[0])
-            rows.append(mean[1])
-    X = np.vstack([*rows, objective.x0])
+    candidates = validation_candidates(config.search, trials, tuple(objective.names))
+    X = np.vstack([*(c.x for c in candidates), objective.x0])
     validation = objective.evaluate(X, config.scenarios.validation.seed, "validation")
     values = np.asarray(validation.values, dtype=float).reshape(len(X), -1)[:, 0]
     values = np.where(np.isnan(values), np.inf, values)
     best = int(np.argmin(values))
+    trial = candidates[best].trial if best < len(candidates) else None
     summary = {k: _finite(v[best]) for k, v in validation.summary().items()}
     provenance = {
         "config": config.name,
@@ -172,9 +165,9 @@ def tune_baseline(config: TuneConfig, name: str = "dwa", progress: bool | None =
         "study": tuned.storage.study,
         "complete_trials": outcome.n_complete,
         "budget": config.search.budget,
-        "selected": labels[best] if best < len(labels) else "defaults",
-        "trial": chosen[best].number if best < len(chosen) else None,
-        "train_cost": float(chosen[best].values[0]) if best < len(chosen) else None,
+        "selected": candidates[best].label if best < len(candidates) else "defaults",
+        "trial": trial.number if trial is not None else None,
+        "train_cost": float(trial.values[0]) if trial is not None else None,
         "validation_cost": float(values[best]),
         "validation_cost_of_defaults": float(values[-1]),
         "validation_metrics": summary,

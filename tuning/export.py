@@ -35,14 +35,14 @@ import numpy as np
 import optuna
 from optuna.trial import FrozenTrial, TrialState
 
-from tuning.config import TuneConfig
+from tuning.config import SearchConfig, TuneConfig
 from tuning.cost import scalar_cost
 from tuning.objective import Evaluation, Objective, Split
 from tuning.storage import redact_url
 from tuning.study import trial_vector
 
-__all__ = ["PACKAGES", "Selection", "export_results", "package_versions", "recombined_mean",
-           "write_json"]
+__all__ = ["PACKAGES", "Candidate", "Selection", "export_results", "package_versions",
+           "recombined_mean", "validation_candidates", "write_json"]
 
 PACKAGES = ("fuzzynav", "numpy", "scipy", "optuna", "cmaes", "joblib", "cvxpy", "pyyaml",
             "matplotlib", "tqdm", "psycopg2-binary", "sqlalchemy")
@@ -59,10 +59,16 @@ class Selection:
 
 
 @dataclass(frozen=True)
-class _Candidate:
-    label: str
+class Candidate:
+    """A vector re-run on validation, and where it came from."""
+
+    label: str  # "trial 12", or "mean of generations 60-74"
     x: np.ndarray  # (D,)
     trial: FrozenTrial | None  # None: a recombined mean
+
+    @staticmethod
+    def of(trial: FrozenTrial, names: tuple[str, ...]) -> Candidate:
+        return Candidate(f"trial {trial.number}", trial_vector(trial, names), trial)
 
 
 def package_versions(names: tuple[str, ...] = PACKAGES) -> dict[str, str | None]:
@@ -142,25 +148,32 @@ def export_results(
 
 
 def _candidates(config: TuneConfig, complete: list[FrozenTrial], pareto: list[FrozenTrial],
-                names: tuple[str, ...]) -> list[_Candidate]:
-    """What is re-run on validation (module docstring): the Pareto set, or the best trials by
-    training value and the recombined means; plus the warm start, so that the export is never
-    worse on validation than where it began."""
+                names: tuple[str, ...]) -> list[Candidate]:
+    """What is re-run on validation (module docstring): the Pareto set, or
+    :func:`validation_candidates`; plus the warm start, so that the export is never worse on
+    validation than where it began."""
     if pareto:
-        chosen = list(pareto)
+        out = [Candidate.of(t, names) for t in pareto]
     else:
-        ranked = sorted(complete, key=lambda t: (not math.isfinite(t.values[0]), t.values[0]))
-        chosen = ranked[: config.search.n_validate]
-    warm = [t for t in complete if t.user_attrs.get("warm_start")]
-    for t in warm[:1]:
-        if t.number not in {c.number for c in chosen}:
-            chosen.append(t)
-    out = [_Candidate(f"trial {t.number}", trial_vector(t, names), t) for t in chosen]
-    if not pareto:
-        for window in config.search.mean_windows:
-            mean = recombined_mean(complete, names, window)
-            if mean is not None:
-                out.insert(len(out) - len(warm[:1]), _Candidate(mean[0], mean[1], None))
+        out = validation_candidates(config.search, complete, names)
+    taken = {c.trial.number for c in out if c.trial is not None}
+    for t in [t for t in complete if t.user_attrs.get("warm_start")][:1]:
+        if t.number not in taken:
+            out.append(Candidate.of(t, names))
+    return out
+
+
+def validation_candidates(search: SearchConfig, complete: list[FrozenTrial],
+                          names: tuple[str, ...]) -> list[Candidate]:
+    """The ``search.n_validate`` best trials by training value (non-finite last), then the
+    recombined mean of each of ``search.mean_windows`` (single objective; the module
+    docstring). The controller's and the baselines' tuning both validate these."""
+    ranked = sorted(complete, key=lambda t: (not math.isfinite(t.values[0]), t.values[0]))
+    out = [Candidate.of(t, names) for t in ranked[: search.n_validate]]
+    for window in search.mean_windows:
+        mean = recombined_mean(complete, names, window)
+        if mean is not None:
+            out.append(Candidate(mean[0], mean[1], None))
     return out
 
 
