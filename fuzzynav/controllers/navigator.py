@@ -48,7 +48,7 @@ __all__ = [
 ]
 
 MODE_TFLC, MODE_OAFLC, MODE_ARRIVED, MODE_STOP = 0, 1, 2, 3
-_NEAR_FLOOR_M = 0.05  # clearances below this weigh as this in the blend [m]
+NEAR_FLOOR_M = 0.05  # clearances below this weigh as this in the blend [m]
 MODE_NAMES = ("TFLC", "OAFLC", "ARRIVED", "STOP")
 
 
@@ -149,7 +149,7 @@ class FuzzyNavigator:
         engaged = avoid.any(axis=1)  # (B,)
 
         clearance = np.sqrt(along * along + lateral * lateral) - radius  # (B, K) [m]
-        weight = np.where(avoid, 1.0 / np.maximum(clearance, _NEAR_FLOOR_M), 0.0)  # (B, K)
+        weight = np.where(avoid, 1.0 / np.maximum(clearance, NEAR_FLOOR_M), 0.0)  # (B, K)
         nearest = np.argmin(np.where(avoid, clearance, np.inf), axis=1)  # (B,)
         slots = o_in = None
         if engaged.any():

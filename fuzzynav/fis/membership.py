@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["KINDS", "mf_kind", "trapezoid_membership"]
+__all__ = ["KINDS", "mf_kind", "trapezoid_membership", "trapezoid_slopes"]
 
 KINDS = ("triangle", "trapezoid", "left_shoulder", "right_shoulder")
 
@@ -30,6 +30,20 @@ def mf_kind(abcd: np.ndarray) -> str:
     if d == np.inf:
         return "right_shoulder"
     return "triangle" if b == c else "trapezoid"
+
+
+def trapezoid_slopes(a: np.ndarray, b: np.ndarray, c: np.ndarray,
+                     d: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """1 / rise width, 1 / fall width, and the rise and fall steps (1.0 at a vertical edge, else
+    0.0) of trapezoids ``(a, b, c, d)``: membership = clip(min((x - a) / rise + step_rise,
+    (d - x) / fall + step_fall), 0, 1)."""
+    with np.errstate(invalid="ignore"):
+        # fmax ignores the NaN of (-inf) - (-inf) and (+inf) - (+inf) on shoulders.
+        inv_rise = 1.0 / np.fmax(b - a, _TINY)
+        inv_fall = 1.0 / np.fmax(d - c, _TINY)
+        step_rise = (b - a <= _TINY).astype(float)  # vertical edge: 1 from the edge point on
+        step_fall = (d - c <= _TINY).astype(float)
+    return inv_rise, inv_fall, step_rise, step_fall
 
 
 def trapezoid_membership(
@@ -51,12 +65,7 @@ def trapezoid_membership(
     a, b, c, d = np.asarray(abcd, dtype=float).T  # each (M,) or (M, B)
     if a.ndim == 1:
         a, b, c, d = a[:, None], b[:, None], c[:, None], d[:, None]  # (M, 1)
-    with np.errstate(invalid="ignore"):
-        # fmax ignores the NaN of (-inf) - (-inf) and (+inf) - (+inf) on shoulders.
-        inv_rise = 1.0 / np.fmax(b - a, _TINY)
-        inv_fall = 1.0 / np.fmax(d - c, _TINY)
-        step_rise = (b - a <= _TINY).astype(float)  # vertical edge: 1 from the edge point on
-        step_fall = (d - c <= _TINY).astype(float)
+    inv_rise, inv_fall, step_rise, step_fall = trapezoid_slopes(a, b, c, d)
     # Adding a zero step changes nothing; skip it when no label has a vertical edge.
     has_rise, has_fall = bool(step_rise.any()), bool(step_fall.any())
 

@@ -23,15 +23,20 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from fuzzynav.controllers.navigator import MODE_ARRIVED, MODE_OAFLC, MODE_TFLC, FuzzyNavigator
+from fuzzynav.controllers.navigator import (
+    MODE_ARRIVED,
+    MODE_OAFLC,
+    MODE_TFLC,
+    NEAR_FLOOR_M,
+    FuzzyNavigator,
+)
 from fuzzynav.controllers.oaflc import STATIC_SPEED_MPS
 from fuzzynav.controllers.obstacles import ObstacleEstimates
 from fuzzynav.fis import FuzzySystem
+from fuzzynav.fis.membership import trapezoid_slopes
 
 __all__ = ["PackedNavigator", "pack", "step"]
 
-_TINY = 1e-300  # as fuzzynav.fis.membership._TINY
-_NEAR_FLOOR_M = 0.05  # as fuzzynav.controllers.navigator._NEAR_FLOOR_M [m]
 
 
 @dataclass(frozen=True)
@@ -45,7 +50,7 @@ class PackedSystem:
     low: np.ndarray  # (I,) universe low
     high: np.ndarray  # (I,) universe high
     circular: np.ndarray  # (I,) bool, the universe wraps
-    mf: np.ndarray  # (P, L, 8) a, d, 1 / rise, 1 / fall, rise step, fall step, 0, 0
+    mf: np.ndarray  # (P, L, 6) a, d, 1 / rise, 1 / fall, rise step, fall step
     table: np.ndarray  # (P, O, N) consequents, rules in C order of their label combination
     table_min: np.ndarray  # (P, O) least consequent of each output
     table_max: np.ndarray  # (P, O)
@@ -83,13 +88,7 @@ def _pack_system(system: FuzzySystem) -> PackedSystem:
     for v in system.inputs:
         abcd = np.broadcast_to(np.asarray(v.mfs, dtype=float), (rows, len(v.labels), 4))
         a, b, c, d = np.moveaxis(abcd, -1, 0)
-        with np.errstate(invalid="ignore"):  # as trapezoid_membership: shoulders' inf - inf
-            rise, fall = np.fmax(b - a, _TINY), np.fmax(d - c, _TINY)
-            step_rise = (b - a <= _TINY).astype(float)
-            step_fall = (d - c <= _TINY).astype(float)
-        zero = np.zeros_like(a)
-        parts.append(np.stack([a, d, 1.0 / rise, 1.0 / fall, step_rise, step_fall, zero, zero],
-                              axis=-1))
+        parts.append(np.stack([a, d, *trapezoid_slopes(a, b, c, d)], axis=-1))
     sizes = np.array([len(v.labels) for v in system.inputs], dtype=np.int64)
     n_out = len(system.outputs)
     flat = np.broadcast_to(table.reshape(-1, n_out, int(np.prod(sizes))),
@@ -299,11 +298,11 @@ def _step(pose, speed, target, arrived, centre, radius_k, velocity, valid, zone,
         engaged = False
         gap = math.inf
         for k in range(k_slots):
+            if not valid[b, k]:
+                continue
             rx, ry = centre[b, k, 0] - px, centre[b, k, 1] - py
             along = rx * cos_h + ry * sin_h
             lateral = abs(ry * cos_h - rx * sin_h)
-            if not valid[b, k]:
-                continue
             reach = radius_k[b, k] + robot_radius  # the brake's contact distance [m]
             if along > 0 and lateral < reach:
                 travel = along - math.sqrt(max(reach * reach - lateral * lateral, 0.0)) - margin
@@ -319,7 +318,7 @@ def _step(pose, speed, target, arrived, centre, radius_k, velocity, valid, zone,
             if not _hull_contains(along, lateral, r1, x, min(v_o, v_omax) * horizon + grow):
                 continue  # Eq. (14)
             clear = math.sqrt(along * along + lateral * lateral) - rad
-            weight = 1.0 / max(clear, _NEAR_FLOOR_M)
+            weight = 1.0 / max(clear, NEAR_FLOOR_M)
             # OAFLC inputs (oaflc_inputs), P_o moved to the passing side.
             bearing = _wrap(math.atan2(ry, rx) - heading)
             x_o[0] = v_o
