@@ -203,7 +203,7 @@ def _system_document(system: FuzzySystem) -> dict[str, Any]:
             {
                 "if": {v.name: v.labels[i] for v, i in zip(system.inputs, combo, strict=True)},
                 "then": then,
-                "labels": {o.name: _nearest_label(o, then[o.name]) for o in system.outputs},
+                "labels": {o.name: str(o.nearest_label(then[o.name])) for o in system.outputs},
             }
         )
     return {
@@ -214,13 +214,6 @@ def _system_document(system: FuzzySystem) -> dict[str, Any]:
         "outputs": outputs,
         "rules": rules,
     }
-
-
-def _nearest_label(output: OutputVariable, value: float) -> str:
-    """The output label whose evenly spaced singleton is nearest ``value`` (for reading)."""
-    low, high = output.universe
-    k = round((value - low) / (high - low) * (len(output.labels) - 1))
-    return output.labels[int(min(max(k, 0), len(output.labels) - 1))]
 
 
 def _jsonable(obj: Any) -> Any:
@@ -519,11 +512,18 @@ def check_invariants(ctrl: ControllerFile) -> None:
     vmax = ctrl.robot.max_wheel_speed_mps
     for system in (ctrl.tflc, ctrl.oaflc):
         table = np.asarray(system.consequents)
-        _expect(
-            bool(np.all((table >= 0) & (table <= vmax))),
-            f"{system.name}.rules",
-            f"wheel speeds must lie in [0, robot.max_wheel_speed_mps = {vmax}]",
-        )
+        for k, o in enumerate(system.outputs):
+            low, high = o.universe
+            _expect(
+                -vmax <= low and high <= vmax,
+                f"{system.name}.outputs.{o.name}.universe",
+                f"must lie within +-robot.max_wheel_speed_mps = {vmax}",
+            )
+            _expect(
+                bool(np.all((table[k] >= low) & (table[k] <= high))),
+                f"{system.name}.rules",
+                f"{o.name} speeds must lie in its universe [{low}, {high}]",
+            )
         for v in system.inputs:
             grid = np.linspace(v.universe[0], v.universe[1], 2001)
             low = v.membership(grid).max(axis=1)
@@ -541,10 +541,11 @@ def check_invariants(ctrl: ControllerFile) -> None:
         "tflc.rules",
         "the robot must stop at zero distance (both wheels 0 at distance 0)",
     )
+    forward = out.mean(axis=2)  # (LV + RV) / 2: 0 at distance 0, so never negative either
     _expect(
-        bool(np.all(np.diff(out, axis=1) >= -_TOL)),
+        bool(np.all(np.diff(forward, axis=1) >= -_TOL)),
         "tflc.rules",
-        "wheel speeds must not decrease with the distance to the target",
+        "the forward speed (LV + RV) / 2 must not decrease with the distance to the target",
     )
     if not ctrl.symmetric:
         return

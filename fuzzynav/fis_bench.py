@@ -170,7 +170,8 @@ def bench_fis(
     from fuzzynav.controllers import build_tflc, paper_baseline
     from fuzzynav.params import ControllerLimits
 
-    limits = ControllerLimits()
+    # The paper's wheels only go forward: its outputs span [0, max], the seven labels over it.
+    limits = ControllerLimits(min_turn_ratio=0.0)
     tflc = build_tflc(paper_baseline(), limits)
     rng = np.random.default_rng(seed)
     x = np.stack(

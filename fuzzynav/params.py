@@ -40,13 +40,14 @@ __all__ = [
 class ControllerLimits:
     """Universes, ranges and spacings that define the feasible set of controllers."""
 
-    max_wheel_speed_mps: float = 0.6  # consequents lie in [0, this] [m/s]
+    max_wheel_speed_mps: float = 0.6  # consequents lie in [-this, this]; forward ones in [0, this]
     distance_max_m: float = 6.0  # TFLC distance universe is [0, this]; farther reads as this [m]
     obstacle_speed_max_mps: float = 0.3  # V_omax: the OAFLC speed universe is [0, this] [m/s]
     angle_gap_rad: float = 0.02  # minimum spacing of angle breakpoints [rad]
     distance_gap_m: float = 0.02  # minimum spacing of distance breakpoints [m]
     speed_gap_mps: float = 0.005  # minimum spacing of obstacle-speed breakpoints [m/s]
-    min_turn_ratio: float = 0.0  # inner/outer wheel speed ratio, lower bound [-]
+    min_turn_ratio: float = -1.0  # inner/outer wheel speed ratio, lower bound: below 0 the inner
+    # wheel turns backwards, at -1 the robot turns on the spot [-]
     max_turn_ratio: float = 0.95  # inner/outer ratio off the Z label, upper bound (< 1 turns) [-]
     gamma_range_m: tuple[float, float] = (0.05, 0.2)  # safety factor gamma, Eq. (10) [m]
     horizon_range_s: tuple[float, float] = (0.5, 4.0)  # collision prediction time dt [s]
@@ -68,8 +69,8 @@ class ControllerLimits:
         ):
             if not getattr(self, name) > 0:
                 raise ValueError(f"limits.{name} must be > 0, got {getattr(self, name)}")
-        if not 0.0 <= self.min_turn_ratio < self.max_turn_ratio < 1.0:
-            raise ValueError("limits need 0 <= min_turn_ratio < max_turn_ratio < 1")
+        if not -1.0 <= self.min_turn_ratio < self.max_turn_ratio < 1.0:
+            raise ValueError("limits need -1 <= min_turn_ratio < max_turn_ratio < 1")
         for name in ("gamma_range_m", "horizon_range_s", "obstacle_radius_range_m"):
             lo, hi = getattr(self, name)
             if not 0 < lo <= hi:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 
 import numpy as np
@@ -95,12 +96,40 @@ def _rule(doc, system, if_):
             "oaflc",  # no longer mirror symmetric
         ),
         (lambda d: d["oaflc"]["inputs"].reverse(), "oaflc.inputs"),
+        (
+            lambda d: _rule(
+                d, "oaflc", {"obstacle_speed": "S", "relative_position": "B", "deflection": "180"}
+            )["then"].update(LV=-0.1),
+            "oaflc.rules",  # below the OAFLC's universe [0, max]
+        ),
+        (lambda d: d["tflc"]["outputs"][0].update(universe=[-0.9, 0.6]),
+         "tflc.outputs.LV.universe"),  # beyond the robot's wheel speed
+        (
+            lambda d: _rule(d, "tflc", {"error_angle": "Z", "distance": "F"})["then"].update(
+                LV=-0.5, RV=-0.5
+            ),
+            "tflc.rules",  # backwards, and so slower than nearer
+        ),
     ],
 )
 def test_bad_file_is_refused_naming_the_field(baseline_doc, edit, field):
     with pytest.raises(ControllerFileError) as err:
         from_document(_broken(baseline_doc, edit))
     assert str(err.value).startswith(field), str(err.value)
+
+
+def test_an_inner_wheel_turning_backwards_loads_and_reads_as_a_minus_label(tmp_path):
+    """A TFLC whose inner wheel turns backwards at a large error angle (ratio -1: on the spot)
+    is a valid file; its rules' reading labels carry the minus sign."""
+    base = paper_baseline()
+    params = dataclasses.replace(base, tflc_turn_ratio=np.array([0.7, 0.35, -1.0]))
+    save_controller(tmp_path / "c.json", ControllerFile.from_params(params, ControllerLimits()))
+    back = load_controller(tmp_path / "c.json")
+    assert back.tflc.outputs[0].universe == (-0.6, 0.6)
+    doc = json.loads((tmp_path / "c.json").read_text())
+    rule = _rule(doc, "tflc", {"error_angle": "P", "distance": "VF"})
+    assert rule["then"]["LV"] == pytest.approx(-rule["then"]["RV"])
+    assert rule["labels"]["LV"] == "-" + rule["labels"]["RV"]
 
 
 def test_nan_and_infinity_are_refused(tmp_path, baseline_doc):

@@ -104,8 +104,10 @@ def _assert_valid(p: ControllerParams) -> None:
         assert (np.diff(pts, axis=-1) >= gap - 1e-9).all(), name
         assert (pts >= low - 1e-12).all() and (pts <= high - low + 1e-12).all(), name
     v = LIMITS.max_wheel_speed_mps
-    for name, table in (("tflc", tflc_rule_table(p)), ("oaflc", oaflc_rule_table(p))):
-        assert np.isfinite(table).all() and (table >= 0).all() and (table <= v).all(), name
+    low = LIMITS.min_turn_ratio * v  # a TFLC inner wheel may turn backwards
+    for name, table, least in (("tflc", tflc_rule_table(p), low),
+                               ("oaflc", oaflc_rule_table(p), 0.0)):
+        assert np.isfinite(table).all() and (table >= least).all() and (table <= v).all(), name
     np.testing.assert_array_equal(np.asarray(tflc.consequents), tflc_rule_table(p))
     np.testing.assert_array_equal(np.asarray(oaflc.consequents), oaflc_rule_table(p))
     outer = np.asarray(p.tflc_outer_speed)

@@ -5,9 +5,14 @@ The rule table is built so that, for every parameter vector:
 
 - it is mirror symmetric: ``TFLC(-e, d)`` is ``TFLC(e, d)`` with the wheels swapped;
 - it turns toward the target: with the target on the left (``e > 0``) the left wheel is the
-  inner one, ``LV = ratio * RV`` with ``ratio < 1`` off the Z angle label;
-- it stops at zero distance (the Z distance column is 0) and is never slower farther away
-  (speeds do not decrease along the distance labels, and the partition is strong).
+  inner one, ``LV = ratio * RV`` with ``ratio < 1`` off the Z angle label. A ratio below 0
+  turns the inner wheel backwards, and -1 turns the robot on the spot (``limits.min_turn_ratio``):
+  with forward wheels only the tightest turn has a radius of half the track width, so a robot
+  that comes near its goal at a large heading error circles it instead of reaching it;
+- it stops at zero distance (the Z distance column is 0) and is never slower farther away:
+  the outer wheel's speeds do not decrease along the distance labels, and the partition is
+  strong, so the forward speed ``(LV + RV) / 2 = (1 + ratio) / 2 * outer`` does not decrease
+  with the distance (nor does either wheel while the ratios are >= 0).
 """
 
 from __future__ import annotations
@@ -47,7 +52,8 @@ def build_tflc(params: ControllerParams, limits: ControllerLimits) -> FuzzySyste
     angle = linear_partition(mirror_points(np.asarray(params.tflc_angle_pts)))
     distance = linear_partition(np.asarray(params.tflc_distance_pts))
     v = limits.max_wheel_speed_mps
-    outputs = tuple(OutputVariable(n, (0.0, v), SPEED_LABELS) for n in ("LV", "RV"))
+    low = min(limits.min_turn_ratio, 0.0) * v  # an inner wheel may turn backwards
+    outputs = tuple(OutputVariable(n, (low, v), SPEED_LABELS) for n in ("LV", "RV"))
     return FuzzySystem(
         name="tflc",
         inputs=(

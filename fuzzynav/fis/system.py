@@ -96,6 +96,22 @@ class OutputVariable:
     def grid(self) -> np.ndarray:
         return np.linspace(self.universe[0], self.universe[1], self.resolution)
 
+    def nearest_label(self, value: np.ndarray) -> np.ndarray:
+        """The label whose evenly spaced singleton is nearest each value, for reading
+        continuous consequents. The labels span ``[max(low, 0), high]``: on a universe that
+        reaches below 0 (a wheel that may turn backwards) a negative value reads as its
+        magnitude's label with a minus sign, ``-S`` for a slow reverse."""
+        low, high = self.universe
+        signed = low < 0
+        base = max(low, 0.0)
+        value = np.asarray(value, dtype=float)
+        magnitude = np.abs(value) if signed else value
+        k = np.rint((magnitude - base) / (high - base) * (len(self.labels) - 1))
+        k = np.clip(k, 0, len(self.labels) - 1).astype(int)
+        forward = np.asarray(self.labels)
+        backward = np.asarray(["-" + label for label in self.labels])
+        return np.where(signed & (value < 0) & (k > 0), backward[k], forward[k])
+
 
 @dataclass(frozen=True)
 class FuzzySystem:

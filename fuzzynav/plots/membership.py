@@ -39,14 +39,12 @@ _UNITS = {
 
 
 def nearest_output_label(output: OutputVariable, value: np.ndarray) -> np.ndarray:
-    """The output label whose evenly spaced singleton over the universe is nearest ``value``.
+    """The output label whose evenly spaced singleton is nearest ``value``
+    (:meth:`fuzzynav.fis.OutputVariable.nearest_label`, as the controller file's ``labels``).
 
-    Consequents are continuous wheel speeds; this is the name a reader would give them (the
-    same rule as the controller file's ``labels``).
+    Consequents are continuous wheel speeds; this is the name a reader would give them.
     """
-    low, high = output.universe
-    k = np.rint((np.asarray(value, dtype=float) - low) / (high - low) * (len(output.labels) - 1))
-    return np.asarray(output.labels)[np.clip(k, 0, len(output.labels) - 1).astype(int)]
+    return output.nearest_label(value)
 
 
 def _single(params: ControllerParams) -> ControllerParams:
@@ -182,17 +180,18 @@ def _heatmap(
     output: OutputVariable,
     rows: Sequence[str],
     cols: Sequence[str],
-    v_max: float,
+    v_range: tuple[float, float],
     title: str,
     xlabel: str,
     ylabel: str,
 ) -> Any:
     """One rule table: wheel speed as colour, the nearest output label and the value as text."""
-    image = ax.imshow(table, cmap="viridis", vmin=0.0, vmax=v_max, aspect="auto")
+    v_min, v_max = v_range
+    image = ax.imshow(table, cmap="viridis", vmin=v_min, vmax=v_max, aspect="auto")
     names = nearest_output_label(output, table)
     for r in range(table.shape[0]):
         for c in range(table.shape[1]):
-            light = table[r, c] < 0.6 * v_max
+            light = table[r, c] < v_min + 0.6 * (v_max - v_min)
             ax.text(
                 c,
                 r,
@@ -230,7 +229,8 @@ def plot_rule_tables(
 
     limits = limits or ControllerLimits()
     tflc, oaflc = _systems(params, limits)
-    v_max = limits.max_wheel_speed_mps
+    # one colour scale for every table: from the TFLC's reverse (if it has one) to the top speed
+    v_range = (min(tflc.outputs[0].universe[0], 0.0), limits.max_wheel_speed_mps)
     t_table = np.asarray(tflc.consequents)  # (2, 7, 7) wheel x angle x distance [m/s]
     o_table = np.asarray(oaflc.consequents)  # (2, 2, 3, 8) wheel x V_o x P_o x theta_o [m/s]
     angle, distance = tflc.inputs
@@ -246,7 +246,7 @@ def plot_rule_tables(
             out,
             angle.labels,
             distance.labels,
-            v_max,
+            v_range,
             f"TFLC {out.name} [m/s]",
             "distance d",
             "error angle e",
@@ -259,7 +259,7 @@ def plot_rule_tables(
                 out,
                 position.labels,
                 [f"{t}°" for t in deflection.labels],
-                v_max,
+                v_range,
                 f"OAFLC {out.name}, V_o = {s_label} [m/s]",
                 "deflection theta_o",
                 "position P_o",

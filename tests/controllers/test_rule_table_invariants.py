@@ -7,6 +7,8 @@ vector in the box decodes to a controller with these properties, so none may fai
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -311,18 +313,38 @@ def test_stops_at_zero_distance_for_every_error_angle(u: np.ndarray, e: np.ndarr
 def test_never_slower_farther_away_with_the_product_and(
     u: np.ndarray, e: np.ndarray, d: np.ndarray, step: np.ndarray
 ) -> None:
-    """d1 < d2 gives each wheel speed at d2 >= at d1, for every error angle.
+    """d1 < d2 gives a forward speed (LV + RV) / 2 at d2 >= at d1, for every error angle,
+    and it is never negative; with turn ratios >= 0 each wheel on its own does not slow either.
 
     This holds for the product AND (the engine's default and the one built here): the output
     factorises into sum_a mu_a(e) / sum(mu) * sum_d nu_d(d) c[a, d] with a strong partition nu
     of the distance whose mass moves to higher labels as d grows, and columns c[a, :] that do
-    not decrease. Under the min AND the weights do not factorise and it can fail.
+    not decrease: the forward speed's columns (1 + ratio_a) / 2 * outer[a, :] with ratio >= -1.
+    (An inner wheel turning backwards, ratio < 0, turns faster backwards farther away.) Under
+    the min AND the weights do not factorise and it can fail.
     """
     tflc = _tflc(u)
     assert tflc.and_operator == "product"
     near = evaluate(tflc, np.stack([e, d], axis=1))
     far = evaluate(tflc, np.stack([e, d + step], axis=1))
-    assert (far >= near - TOL).all()
+    assert (far.mean(axis=1) >= near.mean(axis=1) - TOL).all()
+    assert (near.mean(axis=1) >= -TOL).all()
+    if (CODEC.decode(u).tflc_turn_ratio >= 0).all():
+        assert (far >= near - TOL).all()
+
+
+def test_a_turn_ratio_of_minus_one_turns_on_the_spot() -> None:
+    """At the P angle label's core with its ratio at -1 the wheels are opposite: the robot
+    turns toward the target (left, e > 0) without moving forward; at 0 it pivots on the inner
+    wheel, as the paper baseline does."""
+    base = paper_baseline()
+    p_core = float(base.tflc_angle_pts[-1]) + 0.1  # past the last breakpoint: P alone fires
+    x = np.array([[p_core, 1.0], [p_core, 4.0]])
+    for ratio, inner in ((-1.0, lambda rv: -rv), (0.0, lambda rv: 0.0 * rv)):
+        p = replace(base, tflc_turn_ratio=np.array([0.7, 0.35, ratio]))
+        lv, rv = evaluate(build_tflc(p, LIMITS), x).T
+        assert (rv > 0).all()
+        np.testing.assert_allclose(lv, inner(rv), atol=1e-12)
 
 
 def test_never_slower_farther_away_needs_the_product_and() -> None:
@@ -364,8 +386,9 @@ def test_invariants_hold_for_a_batched_population_in_one_call(seed: int) -> None
     out_o = evaluate(oaflc, xo)
     mirrored = xo * np.array([1.0, -1.0, -1.0])
     np.testing.assert_allclose(evaluate(oaflc, mirrored), _swap(out_o), atol=TOL)
-    for o in (out, out_o):
-        assert np.isfinite(o).all() and (o >= 0).all() and (o <= V_MAX).all()
+    for o, low in ((out, LIMITS.min_turn_ratio * V_MAX), (out_o, 0.0)):
+        assert np.isfinite(o).all() and (o >= low).all() and (o <= V_MAX).all()
+        assert (o.mean(axis=1) >= 0).all()
     for i in (0, 1, 2, 7):
         alone = build_tflc(params.row(i), LIMITS)
         np.testing.assert_allclose(
@@ -426,14 +449,17 @@ def test_limits_outputs_finite_and_within_wheel_limits_for_every_finite_input(
     u: np.ndarray, cols: np.ndarray
 ) -> None:
     """Any finite input, however far outside the universes, gives finite wheel speeds within
-    [0, max_wheel_speed]."""
+    [-max_wheel_speed, max_wheel_speed] with a forward speed >= 0 for the TFLC, and within
+    [0, max_wheel_speed] for the OAFLC."""
     tflc, oaflc = _both(u)
     extra = np.array([[-1e300] * 3, [1e300] * 3, [0.0] * 3, [-np.pi] * 3, [np.pi] * 3])
     cols = np.concatenate([cols, extra])
     for system, x in ((tflc, cols[:, :2]), (oaflc, cols)):
         out = evaluate(system, x)
         assert np.isfinite(out).all(), system.name
-        assert (out >= 0.0).all() and (out <= V_MAX).all(), system.name
+        low = LIMITS.min_turn_ratio * V_MAX if system is tflc else 0.0
+        assert (out >= low).all() and (out <= V_MAX).all(), system.name
+        assert (out.mean(axis=1) >= 0.0).all(), system.name
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])

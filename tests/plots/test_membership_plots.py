@@ -53,6 +53,9 @@ def test_nearest_output_label_rounds_to_the_evenly_spaced_singletons() -> None:
     out = OutputVariable("LV", (0.0, 0.6), ("Z", "S", "NM", "M", "NH", "H", "VH"))
     got = nearest_output_label(out, np.array([0.0, 0.04, 0.06, 0.31, 0.6, 0.9, -1.0]))
     assert got.tolist() == ["Z", "Z", "S", "M", "VH", "VH", "Z"]
+    signed = OutputVariable("LV", (-0.6, 0.6), ("Z", "S", "NM", "M", "NH", "H", "VH"))
+    got = nearest_output_label(signed, np.array([0.0, -0.04, -0.06, 0.31, -0.31, -0.6, 0.6]))
+    assert got.tolist() == ["Z", "Z", "-S", "M", "-M", "-VH", "VH"]
 
 
 def test_the_core_does_not_import_matplotlib() -> None:

@@ -125,7 +125,7 @@ def test_values_out_of_range_go_to_the_nearest_bound() -> None:
         tflc_outer_speed=outer,
         oaflc_side_speed=side,
         tflc_angle_pts=angle,
-        tflc_turn_ratio=np.array([1.2, 0.35, -0.1]),
+        tflc_turn_ratio=np.array([1.2, 0.35, -1.5]),
         gamma_m=np.array(0.5),
         horizon_s=np.array(0.1),
         pass_bias_m=np.array(-1.0),
@@ -137,7 +137,8 @@ def test_values_out_of_range_go_to_the_nearest_bound() -> None:
     np.testing.assert_allclose(out.oaflc_side_speed[1, 2], [V, 0.0])
     assert out.tflc_angle_pts[-1] == pytest.approx(np.pi - LIMITS.angle_gap_rad / 2, abs=1e-9)
     np.testing.assert_allclose(out.tflc_angle_pts[:-1], base.tflc_angle_pts[:-1], atol=1e-9)
-    np.testing.assert_allclose(out.tflc_turn_ratio, [LIMITS.max_turn_ratio, 0.35, 0.0])
+    np.testing.assert_allclose(out.tflc_turn_ratio,
+                               [LIMITS.max_turn_ratio, 0.35, LIMITS.min_turn_ratio])
     assert float(out.gamma_m) == LIMITS.gamma_range_m[1]
     assert float(out.horizon_s) == LIMITS.horizon_range_s[0]
     assert float(out.pass_bias_m) == LIMITS.pass_bias_range_m[0]
