@@ -127,6 +127,13 @@ class FuzzyNavigator:
         obstacles: ObstacleEstimates,
     ) -> NavigatorInputs:
         """The zone tests and what each controller would be fed (see :meth:`step`)."""
+        return self._inputs(pose, speed_mps, target_xy, obstacles, *_body_frame(pose, obstacles))
+
+    def _inputs(self, pose: np.ndarray, speed_mps: np.ndarray, target_xy: np.ndarray,
+                obstacles: ObstacleEstimates, along: np.ndarray,
+                lateral: np.ndarray) -> NavigatorInputs:
+        """:meth:`inputs`, given the obstacles' (B, K) along and |lateral| [m] (step shares
+        them with the brake)."""
         gamma = np.asarray(self.gamma_m, dtype=float)
         horizon = np.asarray(self.horizon_s, dtype=float)
         if gamma.ndim:
@@ -136,13 +143,11 @@ class FuzzyNavigator:
         vx, vy = obstacles.velocity_xy[..., 0], obstacles.velocity_xy[..., 1]
         obstacle_speed = np.sqrt(vx * vx + vy * vy)  # (B, K) [m/s]
         v_omax = self.obstacle_speed_max_mps
-        heading = pose[:, None, 2]  # (B, 1)
         robot_speed = np.maximum(speed_mps, 0.0)[:, None]
         r1, x, r2 = zone_radii(radius, self.robot_radius_m, gamma, robot_speed, horizon, v_omax)
         kappa = np.asarray(self.swept_fraction, dtype=float)
         grow = (kappa[:, None] if kappa.ndim else kappa) * r1  # (B, K) carried-forward disc
         r2 = r2 + grow
-        along, lateral = along_lateral(obstacles.centre_xy, pose[:, None, :2], heading)  # (B, K)
         safe = obstacles.valid & hull_contains_along(along, lateral, r1, x, r2)  # Eqs. (10)-(12)
         r2_avoid = np.minimum(obstacle_speed, v_omax) * horizon + grow  # Eq. (14)
         avoid = safe & hull_contains_along(along, lateral, r1, x, r2_avoid)
@@ -189,14 +194,14 @@ class FuzzyNavigator:
         o[:, 1] = np.where(np.abs(p_o) <= np.pi / 2, side * np.maximum(np.abs(p_o), least), p_o)
         return o
 
-    def _brake(self, wheels: np.ndarray, pose: np.ndarray,
-               obstacles: ObstacleEstimates) -> np.ndarray:
+    def _brake(self, wheels: np.ndarray, obstacles: ObstacleEstimates, along: np.ndarray,
+               lateral: np.ndarray) -> np.ndarray:
         """(B, 2) wheel speeds with the forward speed capped at the free travel ahead over
-        ``brake_time_s``; the turning part (R - L) / 2 is kept, so the robot can still turn away."""
+        ``brake_time_s``; the turning part (R - L) / 2 is kept, so the robot can still turn away.
+        ``along`` and ``lateral`` (B, K) place the obstacles in the body frame [m]."""
         brake = np.asarray(self.brake_time_s, dtype=float)
         if not np.any(brake > 0):
             return wheels
-        along, lateral = along_lateral(obstacles.centre_xy, pose[:, None, :2], pose[:, None, 2])
         margin = np.asarray(self.brake_margin_m, dtype=float)
         margin = margin[:, None] if margin.ndim else margin
         reach = obstacles.radius_m + self.robot_radius_m  # centre distance at contact (B, K) [m]
@@ -228,7 +233,8 @@ class FuzzyNavigator:
             arrived: (B,) bool, the goal is reached.
             obstacles: K perceived obstacle slots.
         """
-        fed = self.inputs(pose, speed_mps, target_xy, obstacles)
+        along, lateral = _body_frame(pose, obstacles)
+        fed = self._inputs(pose, speed_mps, target_xy, obstacles, along, lateral)
         engaged = fed.engaged
         wheels = evaluate(self.tflc, fed.tflc)
         if fed.oaflc_slots is not None:
@@ -239,9 +245,14 @@ class FuzzyNavigator:
             total = np.stack([np.bincount(rows, out[:, i], b) for i in range(2)], axis=1)
             norm = fed.weight.sum(axis=1, keepdims=True)
             wheels = np.where(engaged[:, None], total / np.where(norm > 0, norm, 1.0), wheels)
-        wheels = self._brake(wheels, pose, obstacles)
+        wheels = self._brake(wheels, obstacles, along, lateral)
         wheels = np.where(arrived[:, None], 0.0, wheels)
         mode = np.where(arrived, MODE_ARRIVED, np.where(engaged, MODE_OAFLC, MODE_TFLC))
         return NavigatorOutput(
             wheels, mode.astype(np.int8), fed.obstacle, fed.in_safe_zone, fed.in_avoiding_zone
         )
+
+
+def _body_frame(pose: np.ndarray, obstacles: ObstacleEstimates) -> tuple[np.ndarray, np.ndarray]:
+    """(B, K) each obstacle centre's distance along the heading and |across| it [m]."""
+    return along_lateral(obstacles.centre_xy, pose[:, None, :2], pose[:, None, 2])
