@@ -13,6 +13,7 @@ from fuzzynav.evaluation.run import (
     baseline_contender,
     controller_contender,
     evaluate_contenders,
+    split_root_seed,
     split_scenarios,
 )
 from fuzzynav.evaluation.stats import (
@@ -37,6 +38,7 @@ __all__ = [
     "format_table",
     "group_labels",
     "rows",
+    "split_root_seed",
     "split_scenarios",
     "summarise_episodes",
     "versus",

@@ -48,6 +48,7 @@ def run(args: argparse.Namespace) -> int:
         evaluate_contenders,
         format_table,
         rows,
+        split_root_seed,
         split_scenarios,
     )
     from tuning.config import ConfigError, load_config
@@ -82,13 +83,13 @@ def run(args: argparse.Namespace) -> int:
                     weights, note = dataclasses.asdict(load_dwa_weights(path)), str(path)
             contenders.append(baseline_contender(name, config.robot, weights, note))
         seeds, kinds = split_scenarios(config, args.split, args.episodes, args.seed)
+        root = split_root_seed(config, args.split, args.seed)
     except (ControllerFileError, ValueError, OSError) as err:
         return fail(str(err))
     generators = tuple((g.type, g.params) for g in config.scenarios.generators)
     result = evaluate_contenders(contenders, generators, settings, seeds, kinds,
                                  show=0 if args.no_report else args.show,
                                  progress=False if args.no_progress else None)
-    root = getattr(config.scenarios, args.split).seed if args.seed is None else args.seed
     table = rows(result, contenders, args.split if args.seed is None else None, root)
     if args.json:
         print(json.dumps(table, indent=2))

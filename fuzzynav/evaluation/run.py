@@ -23,7 +23,7 @@ from fuzzynav.sim.rollout import Action, Observation, Policy, RolloutConfig, Tra
 from fuzzynav.sim.world import World, take_episodes
 
 __all__ = ["Contender", "EvaluationRun", "baseline_contender", "controller_contender",
-           "evaluate_contenders", "split_scenarios"]
+           "evaluate_contenders", "split_root_seed", "split_scenarios"]
 
 _METRICS = ("arrived", "collided", "timeout", "path_ratio", "time_to_goal_s", "min_clearance_m",
             "mean_abs_jerk_mps3", "path_length_m", "goal_error_m")
@@ -71,6 +71,15 @@ class EvaluationRun:
     shown: dict[str, tuple[World, Trajectory]]  # contender -> recorded first episodes
 
 
+def split_root_seed(config, split: str, seed: int | None = None) -> int:
+    """The root seed a split's scenarios are drawn from: the split's own, or ``seed``."""
+    if seed is None:
+        return int(getattr(config.scenarios, split).seed)
+    if not 0 <= int(seed) < 2**63:
+        raise ValueError(f"seed must be in [0, 2**63), got {seed}")
+    return int(seed)
+
+
 def split_scenarios(config, split: str, episodes: int | None = None,
                     seed: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(seeds, kinds) of a config's split, the first ``episodes`` of it (the split's count by
@@ -82,9 +91,7 @@ def split_scenarios(config, split: str, episodes: int | None = None,
     count = section.count if episodes is None else int(episodes)
     if count < 1:
         raise ValueError("episodes must be >= 1")
-    if seed is not None and not 0 <= int(seed) < 2**63:
-        raise ValueError(f"seed must be in [0, 2**63), got {seed}")
-    seeds = scenario_seeds(section.seed if seed is None else int(seed), count)
+    seeds = scenario_seeds(split_root_seed(config, split, seed), count)
     return seeds, np.arange(count) % len(config.scenarios.generators)
 
 
