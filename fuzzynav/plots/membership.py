@@ -229,8 +229,9 @@ def plot_rule_tables(
 
     limits = limits or ControllerLimits()
     tflc, oaflc = _systems(params, limits)
-    # one colour scale for every table: from the TFLC's reverse (if it has one) to the top speed
-    v_range = (min(tflc.outputs[0].universe[0], 0.0), limits.max_wheel_speed_mps)
+    # one colour scale for every table: from the low end of the TFLC's universe (0, or its
+    # inner wheel's fastest backward speed) to the top speed
+    v_range = (tflc.outputs[0].universe[0], limits.max_wheel_speed_mps)
     t_table = np.asarray(tflc.consequents)  # (2, 7, 7) wheel x angle x distance [m/s]
     o_table = np.asarray(oaflc.consequents)  # (2, 2, 3, 8) wheel x V_o x P_o x theta_o [m/s]
     angle, distance = tflc.inputs
