@@ -45,7 +45,7 @@ from fuzzynav.hardware.motors import (
     encode_frame,
 )
 from fuzzynav.robot import LidarParams, RobotParams
-from fuzzynav.sim.kinematics import EncoderState, encoder_step, euler_step, limit_wheel_speeds
+from fuzzynav.sim.kinematics import EncoderState, arc_step, encoder_step, limit_wheel_speeds
 from fuzzynav.sim.lidar import beam_angles, cast_rays
 from fuzzynav.sim.lidar import scan as sim_scan
 from fuzzynav.sim.obstacles import obstacle_state
@@ -129,7 +129,7 @@ class SimulatedRobot:
         while self._t + self.step_s <= t:
             self._speeds = limit_wheel_speeds(self._substep_params, self._command, self._speeds)
             travel = self._speeds * self.step_s  # (1, 2) [m]
-            self._pose = euler_step(self._pose, travel, self.params.track_width_m)
+            self._pose = arc_step(self._pose, travel, self.params.track_width_m)
             self._encoders, _ = encoder_step(self.params, self._encoders, travel)
             self._t += self.step_s
             if self.record:

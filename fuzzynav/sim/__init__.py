@@ -6,6 +6,7 @@ Pure numpy; nothing here imports matplotlib (pictures live in ``fuzzynav.plots``
 
 from fuzzynav.sim.kinematics import (
     EncoderState,
+    arc_step,
     dead_reckon,
     encoder_step,
     euler_step,
@@ -57,6 +58,7 @@ __all__ = [
     "TrackState",
     "Trajectory",
     "World",
+    "arc_step",
     "beam_angles",
     "cast_rays",
     "clearance",

@@ -1,8 +1,13 @@
 """Differential-drive motion, wheel encoders and dead-reckoning (paper Section II-III).
 
-The true robot is stepped with the Euler update of Eqs. (4)-(6); the encoders turn each wheel's
-rotation into integer pulse counts; dead-reckoning integrates those counts with Eqs. (7)-(9).
-Shape letters: B episodes; wheel pairs are ordered (left, right).
+The true robot moves along the exact arc of a differential drive whose wheel speeds are constant
+over the period (:func:`arc_step`). This departs from the paper, which steps the robot itself with
+the Euler update of Eqs. (4)-(6): the Euler step moves along the chord's start heading instead of
+the arc, an error of about ``d dtheta / 2`` per period (2-5 cm per 10 m of a turning path at
+T_s = 0.1 s), which would make the simulated robot drift from its own odometry by less than a
+real one does. The encoders turn each wheel's rotation into integer pulse counts; dead-reckoning
+integrates those counts with the paper's Euler update, Eqs. (7)-(9), as the robot's own software
+does. Shape letters: B episodes; wheel pairs are ordered (left, right).
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ from fuzzynav.robot import RobotParams
 
 __all__ = [
     "EncoderState",
+    "arc_step",
     "dead_reckon",
     "encoder_step",
     "euler_step",
@@ -55,6 +61,25 @@ def euler_step(pose: np.ndarray, wheel_travel_m: np.ndarray, track_width_m: floa
     return np.stack([x + d * np.cos(theta),  # Eq. (4)
                      y + d * np.sin(theta),  # Eq. (5)
                      wrap_angle(theta + dtheta)], axis=1)  # Eq. (6)
+
+
+def arc_step(pose: np.ndarray, wheel_travel_m: np.ndarray, track_width_m: float) -> np.ndarray:
+    """The exact pose (B, 3) after the wheels travel ``wheel_travel_m`` (B, 2) [m] at constant
+    speeds: the centre moves along a circular arc (a straight line when both wheels travel alike).
+
+    With centre travel ``d`` and turn ``dtheta``, the chord of the arc has length
+    ``d sinc(dtheta / 2)`` and points along the mid-heading ``theta + dtheta / 2``; written this
+    way (``sin(u) / u`` as ``np.sinc``) it is exact and smooth through ``dtheta = 0``, where it
+    is the Euler step, with no division by a small turn.
+    """
+    left, right = wheel_travel_m[:, 0], wheel_travel_m[:, 1]
+    d = 0.5 * (left + right)  # (B,) centre travel along the arc [m]
+    dtheta = (right - left) / track_width_m  # (B,) [rad]
+    x, y, theta = pose[:, 0], pose[:, 1], pose[:, 2]
+    chord = d * np.sinc(dtheta / (2.0 * np.pi))  # (B,) d sin(dtheta / 2) / (dtheta / 2) [m]
+    mid = theta + 0.5 * dtheta  # (B,) heading of the chord [rad]
+    return np.stack([x + chord * np.cos(mid), y + chord * np.sin(mid),
+                     wrap_angle(theta + dtheta)], axis=1)
 
 
 @dataclass(frozen=True)

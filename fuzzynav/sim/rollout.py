@@ -9,8 +9,9 @@ population x scenarios batch. Each control period of length T_s, for every runni
    episode here, at time t;
 4. the policy maps the :class:`Observation` to an :class:`Action`;
 5. the wheel-speed and wheel-acceleration limits apply;
-6. the true pose moves (Eqs. 4-6, optional wheel slip), the encoders count pulses and
-   dead-reckoning updates the estimate (Eqs. 7-9);
+6. the true pose moves along the exact arc of the wheel travel (``arc_step``, where the paper
+   writes the Euler step of Eqs. 4-6; optional wheel slip), the encoders count pulses and
+   dead-reckoning updates the estimate with the paper's Eqs. 7-9;
 7. the obstacles move to t + T_s, contact is checked and the metrics accumulate; an episode ends
    on its first contact (unless ``end_on_collision`` is off, then contacts are counted) or when
    t + T_s reaches the time limit.
@@ -39,9 +40,9 @@ from fuzzynav.robot import LidarParams, RobotParams
 from fuzzynav.sim.backend import BACKENDS
 from fuzzynav.sim.kinematics import (
     EncoderState,
+    arc_step,
     dead_reckon,
     encoder_step,
-    euler_step,
     limit_wheel_speeds,
 )
 from fuzzynav.sim.lidar import beam_angles, sense
@@ -253,7 +254,7 @@ def step(config: RolloutConfig, world: World, state: SimState, policy: Policy,
     ground = rotation
     if config.wheel_slip_std > 0:
         ground = rotation * (1.0 + config.wheel_slip_std * rng.standard_normal(rotation.shape))
-    pose = euler_step(state.pose, ground, robot.track_width_m)  # 6. Eqs. (4)-(6)
+    pose = arc_step(state.pose, ground, robot.track_width_m)  # 6. exact, not Eqs. (4)-(6)
     encoders, dticks = encoder_step(robot, state.encoders, rotation)
     est_pose = dead_reckon(robot, state.est_pose, dticks)  # Eqs. (7)-(9)
     est_wheels = dticks * robot.metres_per_tick / dt
