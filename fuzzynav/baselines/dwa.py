@@ -12,7 +12,9 @@ Each control period, for every episode:
    arc point before contact less two periods of reaction (the speed estimate is one period
    old, the command acts over the next one), so a candidate whose first point touches must
    be a standstill;
-   contact counts at the robot radius plus ``safety_margin_m``;
+   contact counts at the robot radius plus ``safety_margin_m``, or, for a slot the robot is
+   already that close to, at any point closer to it than the robot is now (so that the robot
+   can move away instead of freezing inside the margin);
 4. the objective (Fox et al., Eq. 13, without the smoothing of each term across the window)
    ``G = heading_weight * heading + clearance_weight * clearance + velocity_weight * velocity
    + progress_weight * progress`` over the admissible candidates, where ``heading`` is
@@ -230,7 +232,11 @@ def dwa_policy(robot: RobotParams, params: DwaParams | None = None,
         # compared squared (no square root); an empty slot never touches. One (B, N, T) pass
         # per slot costs less than a (B, N, T, K) grid reduced over its short last axis.
         reach = o.radius_m + contact_m  # (B, K) [m]
-        reach_sq = np.where(o.valid, reach * reach, -1.0)  # (B, K) [m^2]
+        # Already within the contact radius of a slot (the margin, or a perceived size that
+        # grew), only getting closer to it counts as contact: else every candidate touches at
+        # its first point and the robot stands there for good.
+        now_sq = np.sum((o.centre_xy - obs.est_pose[:, None, :2]) ** 2, axis=-1)  # (B, K)
+        reach_sq = np.where(o.valid, np.minimum(reach * reach, now_sq), -1.0)  # (B, K) [m^2]
         hit = np.zeros(ax.shape, dtype=bool)  # (B, N, T)
         dx, dy = np.empty(ax.shape), np.empty(ax.shape)  # [m], then [m^2]
         for k in np.flatnonzero(o.valid.any(axis=0)):
