@@ -11,8 +11,9 @@ HELP = "Tune a controller with the config's sampler; rerun to resume."
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("config", help="YAML config, e.g. configs/warehouse.yaml")
     parser.add_argument("--storage", metavar="URL",
-                        help="journal file path or postgresql://user@host/db to share a study "
-                             "between workers (default: results/<name>/journal.log)")
+                        help="journal file path or postgresql://user:password@host/db to share a "
+                             "study between workers (default: results/<name>/journal.log); "
+                             "the password is never written to the outputs")
     parser.add_argument("--study", metavar="NAME",
                         help="study name; workers with the same storage and name cooperate")
     parser.add_argument("--seed", type=int, help="this worker's seed (default: search.seed)")
@@ -29,6 +30,7 @@ def run(args: argparse.Namespace) -> int:
     from tuning import objective as objective_module
     from tuning.config import ConfigError, load_config
     from tuning.run import run_tuning
+    from tuning.storage import StorageError
 
     try:
         base = load_config(args.config)
@@ -54,8 +56,12 @@ def run(args: argparse.Namespace) -> int:
               f"{config.scenarios.train.count} scenarios): {times[1]:.3f} s with 1 process, "
               f"{times[2]:.3f} s with 2; speedup {times[1] / times[2]:.2f}x")
         return 0
-    result = run_tuning(config, objective, progress=False if args.no_progress else None,
-                        handle_sigint=True)
+    try:
+        result = run_tuning(config, objective, progress=False if args.no_progress else None,
+                            handle_sigint=True)
+    except StorageError as err:
+        print(f"fuzzynav tune: {err}", file=sys.stderr)
+        return 2
     outcome = result.outcome
     state = "stopped early" if outcome.interrupted else "done"
     print(f"{state}: {outcome.n_complete} complete trials in study "

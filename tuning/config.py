@@ -23,6 +23,7 @@ import yaml
 from fuzzynav.robot import LidarParams, RobotParams
 from fuzzynav.sim.perception import PerceptionParams
 from tuning._validate import ConfigError, Named, VariantRegistry, from_data, spec, to_data
+from tuning.redact import redact_url
 
 __all__ = [
     "CmaesSampler",
@@ -40,6 +41,7 @@ __all__ = [
     "TpeSampler",
     "TuneConfig",
     "config_from_data",
+    "config_record",
     "dump_config",
     "get_generator_params",
     "get_sampler_config",
@@ -357,9 +359,17 @@ def load_config(path: str | Path, overrides: dict[str, Any] | None = None) -> Tu
     return config_from_data(data, base_dir=path.parent)
 
 
+def config_record(config: TuneConfig) -> dict[str, Any]:
+    """The resolved config as plain data for the records of a run (``config.yaml``, the
+    controller's provenance): every default written out, the storage password left out."""
+    data = to_data(config)
+    data["storage"]["url"] = redact_url(config.storage.url)
+    return data
+
+
 def dump_config(config: TuneConfig, path: str | Path | None = None) -> str:
-    """The resolved config as YAML (every default written out); written to ``path`` if given."""
-    text = yaml.safe_dump(to_data(config), sort_keys=False, default_flow_style=False)
+    """The resolved config as YAML (:func:`config_record`); written to ``path`` if given."""
+    text = yaml.safe_dump(config_record(config), sort_keys=False, default_flow_style=False)
     if path is not None:
         Path(path).write_text(text, encoding="utf-8")
     return text

@@ -38,14 +38,14 @@ from optuna.trial import FrozenTrial, TrialState
 from tuning.config import SearchConfig, TuneConfig
 from tuning.cost import scalar_cost
 from tuning.objective import Evaluation, Objective, Split
-from tuning.storage import redact_url
+from tuning.redact import redact_argv, redact_url
 from tuning.study import trial_vector
 
 __all__ = ["PACKAGES", "Candidate", "Selection", "export_results", "package_versions",
            "recombined_mean", "validation_candidates", "write_json"]
 
 PACKAGES = ("fuzzynav", "numpy", "scipy", "optuna", "cmaes", "joblib", "cvxpy", "pyyaml",
-            "matplotlib", "tqdm", "psycopg2-binary", "sqlalchemy")
+            "matplotlib", "tqdm", "psycopg", "psycopg-binary", "sqlalchemy")
 
 
 @dataclass(frozen=True)
@@ -304,7 +304,7 @@ def _write_run_record(config: TuneConfig, study: optuna.Study, run_dir: Path,
             "test": config.scenarios.test.seed,
             "generations": generation_seeds,
         },
-        "command": sys.argv,
+        "command": redact_argv(sys.argv),
         "versions": package_versions(),
     }
     write_json(run_dir / "run.json", doc)

@@ -27,8 +27,7 @@ from fuzzynav.controller_file import (
 )
 from fuzzynav.controllers.baseline import paper_baseline
 from fuzzynav.params import ControllerLimits, ParamCodec
-from tuning._validate import to_data
-from tuning.config import ScenariosConfig, TuneConfig
+from tuning.config import ScenariosConfig, TuneConfig, config_record
 from tuning.cost import objective_values, summarise
 from tuning.parallel import EpisodeFn, benchmark_generation, run_batch, scenario_seeds
 from tuning.simulation import rollout_config
@@ -272,7 +271,7 @@ class ControllerExporter:
             waypoint_reach_m=sim.reach_m, goal_tolerance_m=sim.goal_tolerance_m
         )
         prov = {
-            "config": to_data(self.config),
+            "config": config_record(self.config),
             "fuzzynav_version": __version__,
             **(provenance or {}),
         }

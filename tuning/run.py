@@ -50,9 +50,9 @@ def run_tuning(
     """
     run_dir = config.run_dir
     run_dir.mkdir(parents=True, exist_ok=True)
-    dump_config(config, run_dir / "config.yaml")
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     storage = open_storage(config.storage.url, run_dir)
+    dump_config(config, run_dir / "config.yaml")  # once the storage is known to open
     claim = claim_journal(config.storage.url, run_dir)
     stop = StopFlag()
     try:

@@ -16,11 +16,18 @@ from typing import IO
 from optuna.storages import BaseStorage, JournalStorage, RDBStorage
 from optuna.storages.journal import JournalFileBackend, JournalFileSymlinkLock
 
-__all__ = ["JOURNAL_FILE", "claim_journal", "is_database_url", "open_storage", "redact_url"]
+from tuning.redact import redact_text, redact_url
+
+__all__ = ["JOURNAL_FILE", "StorageError", "claim_journal", "is_database_url", "open_storage",
+           "redact_url"]
 
 JOURNAL_FILE = "journal.log"
 # A lock left behind by a killed writer is broken after this long; writes take milliseconds.
 _LOCK_GRACE_S = 10
+
+
+class StorageError(RuntimeError):
+    """The storage cannot be opened; the message names it without its password."""
 
 
 def is_database_url(url: str | None) -> bool:
@@ -71,19 +78,17 @@ def _rdb_storage(url: str, attempts: int = 5) -> RDBStorage:
             if attempt == attempts - 1:
                 raise
             time.sleep(0.2 * (attempt + 1))
+        except (ImportError, sqlalchemy.exc.NoSuchModuleError, sqlalchemy.exc.ArgumentError,
+                sqlalchemy.exc.OperationalError) as err:
+            raise StorageError(_storage_message(url, err)) from None
     raise AssertionError("unreachable")
 
 
-def redact_url(url: str | None) -> str | None:
-    """The URL with any password replaced by ``***``, fit for logs and run records."""
-    if not is_database_url(url):
-        return url
-    assert url is not None
-    scheme, rest = url.split("://", 1)
-    if "@" in rest:
-        credentials, host = rest.rsplit("@", 1)
-        if ":" in credentials:
-            credentials = credentials.split(":", 1)[0] + ":***"
-        rest = f"{credentials}@{host}"
-    return f"{scheme}://{rest}"
-
+def _storage_message(url: str, err: BaseException) -> str:
+    """One line naming the storage (no password) and why it could not be opened."""
+    reason = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+    if isinstance(err, ImportError) or "DB access module" in reason:
+        scheme = url.split("://", 1)[0]
+        reason = (f"the database driver of {scheme}:// is not installed ({reason}); "
+                  "postgresql:// uses psycopg 3, which fuzzynav installs")
+    return redact_text(f"cannot open storage {redact_url(url)}: {reason}", url)

@@ -70,9 +70,26 @@ def sphere_objective(config: TuneConfig, dim: int = 4, **kwargs: object) -> Batc
                           x0=np.full(dim, 0.5), config=config)
 
 
+def fuzzynav_main(argv: list[str], delay_s: float = 0.0) -> int:
+    """``fuzzynav ARGS...`` (the real command line) with this objective in place of the
+    simulator's, so that a test can run ``fuzzynav tune`` in a subprocess in a second."""
+    import tuning.objective
+    from fuzzynav.cli import main as cli_main
+
+    tuning.objective.build_objective = lambda config: sphere_objective(config, delay_s=delay_s)
+    return cli_main(argv)
+
+
 def main(argv: list[str]) -> int:
-    """``python sphere.py CONFIG [DELAY_S] [--storage URL --study NAME --seed N]``: one worker."""
+    """``python sphere.py CONFIG [DELAY_S] [--storage URL --study NAME --seed N]``: one worker;
+    ``python sphere.py fuzzynav [--delay S] ARGS...``: the ``fuzzynav`` command (above)."""
     import argparse
+
+    if argv[:1] == ["fuzzynav"]:
+        delay = 0.0
+        if argv[1:2] == ["--delay"]:
+            delay, argv = float(argv[2]), [argv[0], *argv[3:]]
+        return fuzzynav_main(argv[1:], delay)
 
     from tuning.config import load_config
     from tuning.run import run_tuning

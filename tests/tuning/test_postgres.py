@@ -2,13 +2,16 @@
 
 The server is real, started on a free loopback port in a temporary directory from the first
 PostgreSQL found: on PATH, under /usr/lib/postgresql/*/bin, or bundled by the ``pgserver``
-package. As root it runs as an unprivileged user (initdb refuses root).
+package. As root it runs as an unprivileged user (initdb refuses root). Connections over TCP need
+the password (SCRAM), and the tests use README's URL form, ``postgresql://user:password@host/db``
+(psycopg 3).
 """
 
 from __future__ import annotations
 
 import glob
 import importlib.util
+import json
 import os
 import pwd
 import shutil
@@ -20,13 +23,17 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import optuna
 import pytest
 import yaml
 from conftest import base_data
 from optuna.trial import TrialState
 
+from fuzzynav.params import ControllerLimits, ParamCodec
+
 SPHERE = Path(__file__).with_name("sphere.py")
+PASSWORD = "S3cret-pw_4711"  # what must never appear in an output
 
 
 def _postgres_bin() -> Path | None:
@@ -77,19 +84,22 @@ def postgres_url() -> Iterator[str]:
     port = _free_port()
     run = lambda argv: subprocess.run(_as_user(user, argv), check=True,  # noqa: E731
                                       capture_output=True, text=True, cwd=root)
-    run([str(bin_dir / "initdb"), "-D", str(data), "-U", "postgres", "-A", "trust",
-         "--no-sync", "-E", "UTF8"])
+    pwfile = root / "pw"
+    pwfile.write_text(PASSWORD + "\n")
+    if user is not None:
+        os.chown(pwfile, info.pw_uid, info.pw_gid)
+    run([str(bin_dir / "initdb"), "-D", str(data), "-U", "postgres", "--auth-local=trust",
+         "--auth-host=scram-sha-256", f"--pwfile={pwfile}", "--no-sync", "-E", "UTF8"])
     options = f"-p {port} -k {root} -c listen_addresses=127.0.0.1 -c fsync=off"
     run([str(bin_dir / "pg_ctl"), "-D", str(data), "-o", options, "-l", str(root / "log"),
          "-w", "-t", "60", "start"])
     try:
-        import psycopg2
+        import psycopg
 
-        conn = psycopg2.connect(host="127.0.0.1", port=port, user="postgres", dbname="postgres")
-        conn.autocommit = True
-        conn.cursor().execute("CREATE DATABASE fuzzynav")
-        conn.close()
-        yield f"postgresql+psycopg2://postgres@127.0.0.1:{port}/fuzzynav"
+        with psycopg.connect(host="127.0.0.1", port=port, user="postgres", dbname="postgres",
+                             password=PASSWORD, autocommit=True) as conn:
+            conn.execute("CREATE DATABASE fuzzynav")
+        yield f"postgresql://postgres:{PASSWORD}@127.0.0.1:{port}/fuzzynav"
     finally:
         subprocess.run(_as_user(user, [str(bin_dir / "pg_ctl"), "-D", str(data), "-m",
                                        "immediate", "-w", "stop"]), capture_output=True)
@@ -136,3 +146,54 @@ def test_two_workers_share_one_study(tmp_path: Path, postgres_url: str, subproce
     for seed in (1, 2):
         assert (tmp_path / f"worker{seed}" / "sphere" / "metrics.json").is_file()
     assert time.monotonic() - start < 180
+
+
+def _outputs_containing(root: Path, secret: str) -> list[Path]:
+    return [p for p in root.rglob("*") if p.is_file() and secret.encode() in p.read_bytes()]
+
+
+def test_no_password_in_any_output_of_a_run(tmp_path: Path, postgres_url: str,
+                                            subprocess_env) -> None:
+    assert PASSWORD in postgres_url and postgres_url.startswith("postgresql://")  # README's form
+    config = tmp_path / "c.yaml"
+    config.write_text(yaml.safe_dump(base_data(tmp_path, search={"generations": 2})))
+    out = tmp_path / "out" / "run"
+    proc = subprocess.run([sys.executable, str(SPHERE), "fuzzynav", "tune", str(config),
+                           "--storage", postgres_url, "--study", "secret", "--out", str(out)],
+                          env=subprocess_env, capture_output=True, text=True, timeout=180)
+    assert proc.returncode == 0, proc.stderr
+    assert "complete trials in study 'secret'" in proc.stderr
+    for name in ("run.json", "config.yaml", "metrics.json", "report.md", "controller.json"):
+        assert (out / name).is_file(), name
+    assert PASSWORD not in proc.stdout + proc.stderr
+    assert _outputs_containing(tmp_path, PASSWORD) == []
+    record = yaml.safe_load((out / "config.yaml").read_text())
+    assert record["storage"]["url"] == postgres_url.replace(f":{PASSWORD}@", "@")
+    # the deployable controller file carries the config in its provenance
+    from tuning.config import load_config
+    from tuning.objective import ControllerExporter
+
+    with_url = load_config(config, {"storage.url": postgres_url})
+    ControllerExporter(with_url)(np.full(len(ParamCodec(ControllerLimits()).names), 0.5),
+                                 tmp_path / "controller.json")
+    assert _outputs_containing(tmp_path, PASSWORD) == []
+    doc = json.loads((tmp_path / "controller.json").read_text())
+    assert doc["provenance"]["config"]["storage"]["url"] == record["storage"]["url"]
+
+
+def test_a_wrong_password_writes_nothing_and_says_so_in_one_line(
+        tmp_path: Path, postgres_url: str, subprocess_env) -> None:
+    config = tmp_path / "c.yaml"
+    config.write_text(yaml.safe_dump(base_data(tmp_path, search={"generations": 2})))
+    wrong = postgres_url.replace(PASSWORD, "Wr0ng-pw_0815")
+    out = tmp_path / "out" / "run"
+    proc = subprocess.run([sys.executable, str(SPHERE), "fuzzynav", "tune", str(config),
+                           "--storage", wrong, "--out", str(out)],
+                          env=subprocess_env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    assert "cannot open storage postgresql://postgres@127.0.0.1" in proc.stderr
+    assert "password authentication failed" in proc.stderr
+    assert "Wr0ng-pw_0815" not in proc.stderr + proc.stdout
+    assert not (out / "config.yaml").exists()
+    assert _outputs_containing(tmp_path, "Wr0ng-pw_0815") == []
