@@ -66,13 +66,14 @@ def test_group_labels_keep_few_values_and_bin_many() -> None:
 def test_evaluate_json_is_paired_and_its_intervals_are_wilson(setup, capsys) -> None:
     config, controller = setup
     code = main(["evaluate", str(controller), "--baseline", "dwa", "--baseline", "paper",
-                 "--baseline", "straight", "--config", str(config), "--episodes", "4", "--json",
-                 "--no-report", "--no-progress"])
+                 "--baseline", "straight", "--baseline", "mppi", "--config", str(config),
+                 "--episodes", "4", "--json", "--no-report", "--no-progress"])
     assert code == 0
     table = json.loads(capsys.readouterr().out)
-    assert [r["name"] for r in table] == ["paper_file", "dwa", "paper", "straight"]
+    assert [r["name"] for r in table] == ["paper_file", "dwa", "paper", "straight", "mppi"]
     for row in table:
         assert all(key in row for key in KEYS)
+        assert row["compute_ms_per_step"] > 0 and row["single_ms_per_step"] > 0
         assert row["episodes"] == 4
         for key in ("success", "collision", "timeout"):
             k = round(row[f"{key}_rate"] * 4)
@@ -90,14 +91,15 @@ def test_every_contender_meets_the_split_seeds_and_chunks_change_nothing(setup) 
     assert np.array_equal(seeds, scenario_seeds(config.scenarios.test.seed, 4))
     generators = tuple((g.type, g.params) for g in config.scenarios.generators)
     settings = rollout_config(config)
-    contenders = [baseline_contender("straight", config.robot)]
+    contenders = [baseline_contender(name, config.robot) for name in ("straight", "mppi")]
     whole = evaluate_contenders(contenders, generators, settings, seeds, kinds, chunk=4, show=0,
                                 progress=False)
     pieces = evaluate_contenders(contenders, generators, settings, seeds, kinds, chunk=3,
                                  show=0, progress=False)
     assert np.array_equal(whole.seeds, seeds)
-    for key, value in whole.metrics["straight"].items():
-        np.testing.assert_array_equal(value, pieces.metrics["straight"][key], err_msg=key)
+    for name in ("straight", "mppi"):
+        for key, value in whole.metrics[name].items():
+            np.testing.assert_array_equal(value, pieces.metrics[name][key], err_msg=key)
 
 
 def test_a_root_seed_draws_another_set_of_scenarios(setup) -> None:

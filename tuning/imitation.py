@@ -32,7 +32,6 @@ def demonstration(
     """Drive ``config.controller.imitate`` through ``config.controller.imitate_scenarios``
     scenarios and return the TFLC and OAFLC inputs with the wheel speeds it commanded."""
     from fuzzynav.baselines import get_baseline
-    from fuzzynav.baselines.dwa import load_dwa_weights
     from tuning.simulation import rollout_config, scenario_batch
 
     name = config.controller.imitate
@@ -41,8 +40,8 @@ def demonstration(
     except KeyError as exc:
         raise ConfigError(f"controller.imitate: {exc.args[0]}") from None
     weights = None
-    if baseline.tunable and name == "dwa" and (config.run_dir / "dwa.json").is_file():
-        weights = dataclasses.asdict(load_dwa_weights(config.run_dir / "dwa.json"))
+    if baseline.tunable and (config.run_dir / f"{name}.json").is_file():
+        weights = dataclasses.asdict(baseline.load_weights(config.run_dir / f"{name}.json"))
     teacher = baseline.policy(config.robot, weights)
     reader = FuzzyNavigator.from_params(start, limits, config.robot.radius_m)
     seen: dict[str, list[np.ndarray]] = {k: [] for k in ("tflc", "tflc_w", "oaflc", "oaflc_w")}

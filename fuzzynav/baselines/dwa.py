@@ -36,15 +36,14 @@ Shape letters: B episodes, P weight sets, N candidate commands, T arc points, K 
 
 from __future__ import annotations
 
-import json
-import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
+from fuzzynav.baselines._weights import BoxCodec, Weight, WeightSet, load_weights, save_weights
 from fuzzynav.controllers.navigator import MODE_ARRIVED, MODE_TFLC
 from fuzzynav.robot import RobotParams
 from fuzzynav.sim.rollout import Action, Observation, Policy
@@ -66,16 +65,16 @@ DWA_BOUNDS: dict[str, tuple[float, float]] = {
 }
 
 
-Weight = float | np.ndarray  # one value [unit of the field], or one per episode (B,)
-
-
 @dataclass(frozen=True, eq=False)
-class DwaParams:
+class DwaParams(WeightSet):
     """DWA's weights; the defaults are hand-set, the tuner searches :data:`DWA_BOUNDS`.
 
     Every field is a number, or an array (B,) of per-episode values (all fields then share B;
     a number stands for every episode).
     """
+
+    PREFIX: ClassVar[str] = "dwa"
+    BOUNDS: ClassVar[dict[str, tuple[float, float]]] = DWA_BOUNDS
 
     heading_weight: Weight = 0.3  # alpha, alignment with the waypoint at the arc's end [-]
     clearance_weight: Weight = 2.0  # beta, distance to the nearest obstacle on the arc [-]
@@ -85,83 +84,9 @@ class DwaParams:
     clearance_cap_m: Weight = 1.5  # free travel along an arc beyond this scores as this [m]
     safety_margin_m: Weight = 0.05  # added to the robot radius for contact [m]
 
-    def __post_init__(self) -> None:
-        sizes = set()
-        for name, (low, high) in DWA_BOUNDS.items():
-            value = getattr(self, name)
-            if isinstance(value, np.ndarray):
-                if value.ndim != 1 or not np.issubdtype(value.dtype, np.number) or not np.all(
-                        np.isfinite(value) & (value >= low) & (value <= high)):
-                    raise ValueError(f"dwa.{name} must be numbers (B,) in [{low}, {high}]")
-                sizes.add(value.shape[0])
-            elif isinstance(value, bool) or not (isinstance(value, int | float)
-                                                 and math.isfinite(value)
-                                                 and low <= value <= high):
-                raise ValueError(f"dwa.{name} must be a number in [{low}, {high}], got {value!r}")
-        if len(sizes) > 1:
-            raise ValueError(f"dwa: per-episode weights disagree on B: {sorted(sizes)}")
 
-    def __eq__(self, other: object) -> bool:
-        if not isinstance(other, DwaParams):
-            return NotImplemented
-        return all(np.array_equal(getattr(self, n), getattr(other, n)) for n in DWA_BOUNDS)
-
-    __hash__ = None  # type: ignore[assignment]  # arrays are not hashable
-
-    @property
-    def batch(self) -> int | None:
-        """B of the per-episode weights, or None when every weight is one number."""
-        for name in DWA_BOUNDS:
-            value = getattr(self, name)
-            if isinstance(value, np.ndarray):
-                return int(value.shape[0])
-        return None
-
-    def take(self, index: np.ndarray) -> DwaParams:
-        """The weights of episodes ``index`` (B',): ``np.repeat(np.arange(P), S)`` repeats
-        each of P weight sets over its S scenarios, candidate index outer."""
-        index = np.asarray(index, dtype=int)
-        if self.batch is None:
-            return DwaParams(**{n: np.full(index.shape, float(getattr(self, n)))
-                                for n in DWA_BOUNDS})
-        return DwaParams(**{n: np.broadcast_to(getattr(self, n), (self.batch,))[index]
-                            for n in DWA_BOUNDS})
-
-    @staticmethod
-    def from_mapping(weights: Mapping[str, Any] | None) -> DwaParams:
-        """Named weights (missing names take their defaults); unknown names are errors."""
-        if weights is None:
-            return DwaParams()
-        known = {f.name for f in fields(DwaParams)}
-        unknown = sorted(set(weights) - known)
-        if unknown:
-            raise ValueError(f"dwa: unknown weight(s) {unknown}; known: {sorted(known)}")
-        return DwaParams(**dict(weights))
-
-
-class DwaCodec:
+class DwaCodec(BoxCodec, params=DwaParams):
     """The flat unit-box vector of :class:`DwaParams`: names, bounds, encode/decode (linear)."""
-
-    names: tuple[str, ...] = tuple(DWA_BOUNDS)
-    low = np.array([b[0] for b in DWA_BOUNDS.values()])
-    high = np.array([b[1] for b in DWA_BOUNDS.values()])
-
-    def encode(self, params: DwaParams) -> np.ndarray:
-        """(D,) in [0, 1]."""
-        x = np.array([getattr(params, n) for n in self.names], dtype=float)
-        return (x - self.low) / (self.high - self.low)
-
-    def decode(self, x: np.ndarray) -> DwaParams:
-        """The weights of a vector (D,), or of P vectors (P, D) as per-episode weights (P,);
-        clipped to the unit box first."""
-        u = np.clip(np.asarray(x, dtype=float), 0.0, 1.0)
-        if u.ndim not in (1, 2) or u.shape[-1] != len(self.names):
-            raise ValueError(f"a DWA vector has shape ({len(self.names)},) or "
-                             f"(P, {len(self.names)}), got {u.shape}")
-        values = self.low + u * (self.high - self.low)  # (D,) or (P, D)
-        if u.ndim == 1:
-            return DwaParams(**{n: float(v) for n, v in zip(self.names, values, strict=True)})
-        return DwaParams(**{n: values[:, i].copy() for i, n in enumerate(self.names)})
 
 
 def arc_points(pose: np.ndarray, v_mps: np.ndarray, omega_radps: np.ndarray,
@@ -285,30 +210,9 @@ def dwa_policy(robot: RobotParams, params: DwaParams | None = None,
 def save_dwa_weights(path: str | Path, params: DwaParams,
                      provenance: Mapping[str, Any] | None = None) -> None:
     """Write ``params`` (one weight set) as a small JSON file (format ``fuzzynav-dwa/1``)."""
-    if params.batch is not None:
-        raise ValueError("dwa: a weights file holds one weight set, not per-episode weights")
-    doc = {"format": DWA_FORMAT, "weights": asdict(params), "provenance": dict(provenance or {})}
-    Path(path).write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+    save_weights(path, params, DWA_FORMAT, provenance)
 
 
 def load_dwa_weights(path: str | Path) -> DwaParams:
     """Read and validate a DWA weights file; every weight must be present and in bounds."""
-    try:
-        doc = json.loads(Path(path).read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{path}: not JSON ({exc})") from exc
-    if not isinstance(doc, dict) or doc.get("format") != DWA_FORMAT:
-        raise ValueError(f"{path}: format must be {DWA_FORMAT!r}")
-    unknown = sorted(set(doc) - {"format", "weights", "provenance"})
-    if unknown:
-        raise ValueError(f"{path}: unknown key(s) {unknown}")
-    weights = doc.get("weights")
-    if not isinstance(weights, dict):
-        raise ValueError(f"{path}: weights must be a mapping")
-    missing = sorted(set(DWA_BOUNDS) - set(weights))
-    if missing:
-        raise ValueError(f"{path}: weights is missing {missing}")
-    try:
-        return DwaParams.from_mapping(weights)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{path}: {exc}") from exc
+    return load_weights(path, DwaParams, DWA_FORMAT)

@@ -14,10 +14,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("controllers", nargs="*", metavar="CONTROLLER.json",
                         help="controller files to evaluate")
     parser.add_argument("--baseline", action="append", default=[], metavar="NAME",
-                        help="a registered baseline (paper, straight, dwa); repeat for several")
+                        help="a registered baseline (paper, straight, dwa, mppi); repeat for "
+                             "several")
     parser.add_argument("--dwa-weights", metavar="PATH",
                         help="tuned DWA weights (default: <run dir>/dwa.json if it exists, "
                              "else DWA's hand-set defaults)")
+    parser.add_argument("--mppi-weights", metavar="PATH",
+                        help="tuned MPPI weights (default: <run dir>/mppi.json if it exists, "
+                             "else nav2's defaults)")
     parser.add_argument("--config", required=True, help="YAML config: scenarios, robot, lidar")
     parser.add_argument("--split", choices=("train", "validation", "test"), default="test")
     parser.add_argument("--episodes", type=int, metavar="N",
@@ -40,7 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import dataclasses
 
-    from fuzzynav.baselines import BASELINES, load_dwa_weights
+    from fuzzynav.baselines import BASELINES
     from fuzzynav.controller_file import ControllerFileError
     from fuzzynav.evaluation import (
         baseline_contender,
@@ -77,10 +81,12 @@ def run(args: argparse.Namespace) -> int:
             if name not in BASELINES:
                 return fail(f"unknown baseline {name!r}; known: {sorted(BASELINES)}")
             weights, note = None, "defaults"
-            if BASELINES[name].tunable and name == "dwa":
-                path = Path(args.dwa_weights) if args.dwa_weights else config.run_dir / "dwa.json"
-                if args.dwa_weights or path.is_file():
-                    weights, note = dataclasses.asdict(load_dwa_weights(path)), str(path)
+            baseline = BASELINES[name]
+            if baseline.tunable:
+                given = getattr(args, f"{name}_weights", None)
+                path = Path(given) if given else config.run_dir / f"{name}.json"
+                if given or path.is_file():
+                    weights, note = dataclasses.asdict(baseline.load_weights(path)), str(path)
             contenders.append(baseline_contender(name, config.robot, weights, note))
         seeds, kinds = split_scenarios(config, args.split, args.episodes, args.seed)
         root = split_root_seed(config, args.split, args.seed)

@@ -28,7 +28,8 @@ def rows(run: EvaluationRun, contenders: list[Contender], split: str | None,
     ``root_seed`` is the seed they were drawn from either way.
 
     ``compute_ms_per_step`` is the wall time inside the controller per robot-step, the batch's
-    calls shared out over the episodes that drove in them [ms].
+    calls shared out over the episodes that drove in them [ms]; ``single_ms_per_step`` the same
+    for the first scenario driven alone, a batch of one, as on one robot [ms].
     """
     count_labels = group_labels(run.difficulty["n_obstacles"])
     speed_labels = group_labels(run.difficulty["mean_speed_mps"], " m/s")
@@ -41,6 +42,8 @@ def rows(run: EvaluationRun, contenders: list[Contender], split: str | None,
                                **summarise_episodes(m)}
         steps = max(run.robot_steps[c.name], 1)
         row["compute_ms_per_step"] = 1e3 * run.compute_s[c.name] / steps
+        row["single_ms_per_step"] = (1e3 * run.single_s[c.name]
+                                     / max(run.single_steps[c.name], 1))
         row["scenario_digest"] = digest
         row["by_difficulty"] = {
             "obstacle_count": difficulty_groups(m["arrived"], count_labels),
@@ -83,7 +86,7 @@ def format_table(table: list[dict[str, Any]]) -> str:
     """A plain-text table of :func:`rows`, then success by difficulty and the bar."""
     head = (f"{'controller':<22} {'n':>4} {'success [95% CI]':>18} {'collision [95% CI]':>18} "
             f"{'timeout [95% CI]':>18} {'path':>6} {'t_goal':>7} {'clear':>6} {'|jerk|':>7} "
-            f"{'ms/step':>8}")
+            f"{'ms/step':>8} {'1 robot':>8}")
     lines = [head, "-" * len(head)]
     for r in table:
         lines.append(
@@ -91,9 +94,10 @@ def format_table(table: list[dict[str, Any]]) -> str:
             f"{_rate(r, 'collision'):>18} {_rate(r, 'timeout'):>18} "
             f"{_f(r['path_ratio'], '.3f'):>6} {_f(r['time_to_goal_s'], '.1f'):>7} "
             f"{_f(r['min_clearance_m'], '.2f'):>6} {_f(r['mean_abs_jerk_mps3'], '.2f'):>7} "
-            f"{r['compute_ms_per_step']:>8.3f}")
+            f"{r['compute_ms_per_step']:>8.3f} {r['single_ms_per_step']:>8.3f}")
     lines.append("path: path-length ratio of arrived episodes; t_goal [s]; clear: mean minimum "
-                 "clearance [m]; |jerk| [m/s^3]; ms/step: controller time per robot-step")
+                 "clearance [m]; |jerk| [m/s^3]; ms/step: controller time per robot-step in the "
+                 "batch; 1 robot: the same for one scenario driven alone")
     for axis, title in (("obstacle_count", "obstacles"), ("obstacle_speed", "obstacle speed")):
         groups = [g["group"] for g in table[0]["by_difficulty"][axis]]
         lines.append("")

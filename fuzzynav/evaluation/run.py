@@ -68,6 +68,8 @@ class EvaluationRun:
     metrics: dict[str, dict[str, np.ndarray]]  # contender -> metric -> (E,)
     compute_s: dict[str, float]  # contender -> wall time inside its policy [s]
     robot_steps: dict[str, int]  # contender -> control periods driven, all episodes
+    single_s: dict[str, float]  # contender -> wall time inside its policy, batch of one [s]
+    single_steps: dict[str, int]  # contender -> control periods of that episode
     shown: dict[str, tuple[World, Trajectory]]  # contender -> recorded first episodes
 
 
@@ -116,7 +118,11 @@ def evaluate_contenders(
     progress: bool | None = None,
 ) -> EvaluationRun:
     """Every contender on every scenario ``(seeds, kinds)``; the first ``show`` episodes are run
-    again with recording on, for pictures. ``progress``: a tqdm bar (None: on a terminal)."""
+    again with recording on, for pictures. ``progress``: a tqdm bar (None: on a terminal).
+
+    The policy's time per step is measured twice: over the batches (``compute_s``, shared out
+    over the episodes that drove in each call), and driving the first scenario alone, a batch
+    of one, as one robot runs it (``single_s``)."""
     from tqdm import tqdm
 
     from tuning.simulation import scenario_batch
@@ -135,6 +141,8 @@ def evaluate_contenders(
     metrics: dict[str, dict[str, np.ndarray]] = {}
     compute_s: dict[str, float] = {}
     robot_steps: dict[str, int] = {}
+    single_s: dict[str, float] = {}
+    single_steps: dict[str, int] = {}
     shown: dict[str, tuple[World, Trajectory]] = {}
     bar = tqdm(total=len(seeds) * len(contenders), unit="episode", dynamic_ncols=True,
                disable=None if progress is None else not progress)
@@ -154,6 +162,11 @@ def evaluate_contenders(
             metrics[c.name] = {k: np.concatenate(v) for k, v in parts.items()}
             compute_s[c.name] = clock[0]
             robot_steps[c.name] = steps
+            alone, one = [0.0], take_episodes(worlds[0], slice(0, 1))
+            result = rollout(one, _timed(c.make(), alone), rollout_config,
+                             ScenarioNoise(seeds[:1], 1))
+            single_s[c.name] = alone[0]
+            single_steps[c.name] = int(result.final.metrics.n_steps.sum())
             if show > 0:
                 n = min(show, len(seeds))
                 few = take_episodes(worlds[0], slice(0, n)) if n <= worlds[0].batch else \
@@ -166,4 +179,4 @@ def evaluate_contenders(
     return EvaluationRun(names=names, seeds=seeds, kinds=kinds,
                          difficulty={k: np.concatenate(v) for k, v in diff.items()},
                          metrics=metrics, compute_s=compute_s, robot_steps=robot_steps,
-                         shown=shown)
+                         single_s=single_s, single_steps=single_steps, shown=shown)
