@@ -15,8 +15,9 @@ sequence (T, 2) kept from the last period:
 2. roll each out for T periods of T_s with the robot's model: the wheel-speed limit and the
    wheel-acceleration limit applied period by period from the current wheel speeds (as the
    simulator applies them, and as nav2's motion model applies its acceleration limits), then
-   Eqs. (4)-(6); the perceived obstacles move on at their estimated velocities (constant-velocity
-   prediction, as the DWA predicts them);
+   Euler steps of Eqs. (4)-(6) (the dead-reckoning's model; the simulator moves the true pose
+   along the exact arc, under a centimetre apart in a period); the perceived obstacles move on
+   at their estimated velocities (constant-velocity prediction, as the DWA predicts them);
 3. score each rollout with nav2's critics (below);
 4. weight the rollouts by ``exp(-(S - min S) / temperature)`` and take the weighted mean of
    their (limited) wheel-speed sequences: the new U; its first entry is the command, and U
