@@ -587,21 +587,28 @@ def associate(params, state, det, t):
 
 @numba.njit(cache=True, error_model="numpy")
 def _obstacles(t_s, start_xy, velocity_xy, kind, t_appear, patrol_xy, n_patrol, speed, valid,
-               kind_cv, kind_patrol, out_c, out_v, out_active):
+               go_s, pause_s, kind_cv, kind_patrol, kind_social, out_c, out_v, out_active):
     batch, k = valid.shape
     n_pts = patrol_xy.shape[2]
     length = np.empty(n_pts)
     end = np.empty(n_pts)
     for b in range(batch):
         for o in range(k):
-            elapsed = max(t_s - t_appear[b, o], 0.0)
+            since = max(t_s - t_appear[b, o], 0.0)
+            elapsed, walking = since, True  # stop and go: the walk's own clock
+            if pause_s[b, o] > 0:
+                cycle = go_s[b, o] + pause_s[b, o]
+                n = math.floor(since / cycle)
+                into = since - n * cycle
+                elapsed = n * go_s[b, o] + min(into, go_s[b, o])
+                walking = into < go_s[b, o]
             out_active[b, o] = valid[b, o] and t_s >= t_appear[b, o]
             moving = kind[b, o] == kind_cv
             cx = start_xy[b, o, 0] + (velocity_xy[b, o, 0] * elapsed if moving else 0.0)
             cy = start_xy[b, o, 1] + (velocity_xy[b, o, 1] * elapsed if moving else 0.0)
             vx = velocity_xy[b, o, 0] if moving else 0.0
             vy = velocity_xy[b, o, 1] if moving else 0.0
-            if kind[b, o] == kind_patrol:  # along the closed polyline, by arc length
+            if kind[b, o] == kind_patrol or kind[b, o] == kind_social:  # by arc length
                 n = max(n_patrol[b, o], 1)
                 total = 0.0
                 for p in range(n_pts):
@@ -630,11 +637,11 @@ def _obstacles(t_s, start_xy, velocity_xy, kind, t_appear, patrol_xy, n_patrol, 
                 vy = dy / safe * walk
             out_c[b, o, 0] = cx
             out_c[b, o, 1] = cy
-            out_v[b, o, 0] = vx if elapsed > 0 else 0.0
-            out_v[b, o, 1] = vy if elapsed > 0 else 0.0
+            out_v[b, o, 0] = vx if since > 0 and walking else 0.0
+            out_v[b, o, 1] = vy if since > 0 and walking else 0.0
 
 
-def obstacle_state(obstacles, t_s, kind_cv, kind_patrol):
+def obstacle_state(obstacles, t_s, kind_cv, kind_patrol, kind_social):
     """``fuzzynav.sim.obstacles.obstacle_state`` compiled: (centre, velocity, active)."""
     batch, k = obstacles.valid.shape
     out = np.empty((batch, k, 2)), np.empty((batch, k, 2)), np.empty((batch, k), np.bool_)
@@ -642,8 +649,9 @@ def obstacle_state(obstacles, t_s, kind_cv, kind_patrol):
     _obstacles(float(t_s), c(obstacles.start_xy, f64), c(obstacles.velocity_xy, f64),
                c(obstacles.kind, np.int64), c(obstacles.t_appear_s, f64),
                c(obstacles.patrol_xy, f64), c(obstacles.n_patrol, np.int64),
-               c(obstacles.speed_mps, f64), c(obstacles.valid, np.bool_), int(kind_cv),
-               int(kind_patrol), *out)
+               c(obstacles.speed_mps, f64), c(obstacles.valid, np.bool_),
+               c(obstacles.go_s, f64), c(obstacles.pause_s, f64), int(kind_cv),
+               int(kind_patrol), int(kind_social), *out)
     return out
 
 

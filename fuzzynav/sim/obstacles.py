@@ -1,7 +1,14 @@
-"""Obstacle motion: where each obstacle is at time t, as a closed-form function of time.
+"""Obstacle motion: where each scripted obstacle is at time t, as a closed-form function of time.
 
 Closed form (rather than integrating a velocity each step) keeps motion exact at any control
 period and makes a rollout's obstacle positions independent of how the time axis is sampled.
+Reactive pedestrians (``KIND_SOCIAL``) are the exception: their walk depends on the robot, and
+:func:`advance_obstacles` integrates it one control period at a time (``fuzzynav.sim.social``);
+``obstacle_state`` gives them the walk they would make alone, their position at t = 0.
+
+Stop and go: where ``pause_s > 0`` the clock of the walk stops for ``pause_s`` after every
+``go_s`` of walking, ``walked(e) = n go + min(e - n (go + pause), go)`` with
+``n = floor(e / (go + pause))`` for ``e`` seconds since the obstacle appeared.
 """
 
 from __future__ import annotations
@@ -11,9 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from fuzzynav.sim.backend import resolve_backend
-from fuzzynav.sim.world import KIND_CONSTANT_VELOCITY, KIND_PATROL, Obstacles
+from fuzzynav.sim.world import KIND_CONSTANT_VELOCITY, KIND_PATROL, KIND_SOCIAL, Obstacles
 
-__all__ = ["ObstacleState", "obstacle_state"]
+__all__ = ["ObstacleState", "obstacle_state", "walked_time"]
 
 
 @dataclass(frozen=True)
@@ -37,24 +44,37 @@ def obstacle_state(obstacles: Obstacles, t_s: float, backend: str | None = None)
         from fuzzynav.sim import _numba
 
         centre, velocity, active = _numba.obstacle_state(obstacles, t_s, KIND_CONSTANT_VELOCITY,
-                                                         KIND_PATROL)
+                                                         KIND_PATROL, KIND_SOCIAL)
         return ObstacleState(t_s=float(t_s), centre_xy=centre, velocity_xy=velocity,
                              radius_m=obstacles.radius_m, active=active)
     elapsed = np.maximum(t_s - obstacles.t_appear_s, 0.0)  # (B, K) [s]
+    walked, walking = walked_time(elapsed, obstacles.go_s, obstacles.pause_s)
     active = obstacles.valid & (t_s >= obstacles.t_appear_s)
     moving = obstacles.kind == KIND_CONSTANT_VELOCITY  # (B, K)
     centre = obstacles.start_xy + np.where(moving[..., None],
-                                           obstacles.velocity_xy * elapsed[..., None], 0.0)
+                                           obstacles.velocity_xy * walked[..., None], 0.0)
     velocity = np.where(moving[..., None], obstacles.velocity_xy, 0.0)
-    patrol = obstacles.kind == KIND_PATROL
+    patrol = (obstacles.kind == KIND_PATROL) | (obstacles.kind == KIND_SOCIAL)
     if patrol.any():
-        p_xy, p_vel = _patrol(obstacles, elapsed)
+        p_xy, p_vel = _patrol(obstacles, walked)
         centre = np.where(patrol[..., None], p_xy, centre)
         velocity = np.where(patrol[..., None], p_vel, velocity)
     # Before it appears an obstacle is at rest at its start (it is inactive anyway).
-    velocity = np.where(elapsed[..., None] > 0, velocity, 0.0)
+    velocity = np.where(((elapsed > 0) & walking)[..., None], velocity, 0.0)
     return ObstacleState(t_s=float(t_s), centre_xy=centre, velocity_xy=velocity,
                          radius_m=obstacles.radius_m, active=active)
+
+
+def walked_time(elapsed_s: np.ndarray, go_s: np.ndarray,
+                pause_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(walking time [s], walking now) after ``elapsed_s`` of stop and go (module docstring);
+    the walking time is ``elapsed_s`` itself where ``pause_s`` is 0."""
+    stops = pause_s > 0
+    cycle = np.where(stops, go_s + pause_s, 1.0)  # [s]
+    n = np.floor(elapsed_s / cycle)
+    into = elapsed_s - n * cycle  # [s] into the current cycle
+    walked = np.where(stops, n * go_s + np.minimum(into, go_s), elapsed_s)
+    return walked, ~stops | (into < go_s)
 
 
 def _patrol(obstacles: Obstacles, elapsed_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -10,6 +10,16 @@ Obstacle kinds (``Obstacles.kind``):
 - ``KIND_CONSTANT_VELOCITY``: ``start_xy + velocity_xy * (t - t_appear)`` once it has appeared.
 - ``KIND_PATROL``: walks the closed polyline ``patrol_xy[:n_patrol]`` at ``speed_mps``, starting
   at its first point when it appears (append the reversed points for a back-and-forth walk).
+- ``KIND_SOCIAL``: a reactive pedestrian of the Social Force Model (``fuzzynav.sim.social``): it
+  heads for the points of ``patrol_xy[:n_patrol]`` in turn at the desired speed ``speed_mps`` and
+  gives way to the robot, the other movers and the walls. Its motion depends on the robot, so it
+  is integrated step by step in the rollout; ``obstacle_state`` gives the walk it would make
+  alone (that of ``KIND_PATROL``), which is where it is at t = 0.
+
+Constant-velocity and patrol walkers may stop and go: with ``pause_s > 0`` they walk for
+``go_s``, stand for ``pause_s``, and so on (the walk is the same, with the clock stopped).
+``group`` ties reactive pedestrians that walk together (the group forces of the extended model);
+-1 for none.
 
 Any kind can appear suddenly: before ``t_appear_s`` an obstacle is invisible to the lidar and
 does not collide. Shape letters: B episodes, S wall segments, K obstacles, P patrol points,
@@ -26,6 +36,7 @@ import numpy as np
 __all__ = [
     "KIND_CONSTANT_VELOCITY",
     "KIND_PATROL",
+    "KIND_SOCIAL",
     "KIND_STATIC",
     "Obstacles",
     "World",
@@ -38,6 +49,7 @@ __all__ = [
 KIND_STATIC = 0
 KIND_CONSTANT_VELOCITY = 1
 KIND_PATROL = 2
+KIND_SOCIAL = 3
 
 
 @dataclass(frozen=True)
@@ -51,8 +63,11 @@ class Obstacles:
     t_appear_s: np.ndarray  # (B, K) time it appears; 0 means present from the start [s]
     patrol_xy: np.ndarray  # (B, K, P, 2) closed patrol polyline of KIND_PATROL [m]
     n_patrol: np.ndarray  # (B, K) int, patrol points in use (>= 2 for KIND_PATROL)
-    speed_mps: np.ndarray  # (B, K) walking speed of KIND_PATROL [m/s]
+    speed_mps: np.ndarray  # (B, K) walking speed of KIND_PATROL, desired one of KIND_SOCIAL [m/s]
     valid: np.ndarray  # (B, K) bool
+    go_s: np.ndarray  # (B, K) walking time between pauses [s] (used where pause_s > 0)
+    pause_s: np.ndarray  # (B, K) standing time between walks [s]; 0: never stops
+    group: np.ndarray  # (B, K) int, reactive pedestrians with the same id walk together; -1 none
 
     @staticmethod
     def empty(batch: int, slots: int = 0, patrol_points: int = 1) -> Obstacles:
@@ -67,6 +82,9 @@ class Obstacles:
             n_patrol=np.zeros((batch, slots), dtype=np.int64),
             speed_mps=np.zeros((batch, slots)),
             valid=np.zeros((batch, slots), dtype=bool),
+            go_s=np.zeros((batch, slots)),
+            pause_s=np.zeros((batch, slots)),
+            group=np.full((batch, slots), -1, dtype=np.int64),
         )
 
 
@@ -103,10 +121,10 @@ def rectangles_to_segments(rects: np.ndarray) -> np.ndarray:
     return np.stack(segs, axis=1).reshape(-1, 2, 2)
 
 
-def _pad(a: np.ndarray, axis: int, size: int) -> np.ndarray:
+def _pad(a: np.ndarray, axis: int, size: int, value: float = 0) -> np.ndarray:
     widths = [(0, 0)] * a.ndim
     widths[axis] = (0, size - a.shape[axis])
-    return np.pad(a, widths)
+    return np.pad(a, widths, constant_values=value)
 
 
 def stack_worlds(worlds: Sequence[World]) -> World:
@@ -121,7 +139,7 @@ def stack_worlds(worlds: Sequence[World]) -> World:
     for f in fields(Obstacles):
         parts = []
         for w in worlds:
-            a = _pad(getattr(w.obstacles, f.name), 1, k)
+            a = _pad(getattr(w.obstacles, f.name), 1, k, -1 if f.name == "group" else 0)
             if f.name == "patrol_xy":
                 a = _pad(a, 2, p)
             parts.append(a)

@@ -292,8 +292,11 @@ def test_numba_obstacle_state_and_clearance_equal_numpy():
     kind = np.where(cv, KIND_CONSTANT_VELOCITY, obs.kind).astype(obs.kind.dtype)
     velocity = np.where(cv[..., None], [0.3, -0.2], obs.velocity_xy)
     t_appear = np.where(cv, 1.5, obs.t_appear_s)  # ... and appears late
+    stop_go = (np.arange(obs.kind.shape[1]) % 3 == 0)[None, :]  # ... and some stop and go
     world = replace(world, obstacles=replace(obs, kind=kind, velocity_xy=velocity,
-                                             t_appear_s=t_appear))
+                                             t_appear_s=t_appear,
+                                             go_s=np.where(stop_go, 2.5, 0.0) + 0 * obs.go_s,
+                                             pause_s=np.where(stop_go, 1.5, 0.0) + 0 * obs.go_s))
     kinds = set(np.unique(world.obstacles.kind[world.obstacles.valid]).tolist())
     assert {KIND_CONSTANT_VELOCITY, KIND_PATROL} <= kinds
     rng = np.random.default_rng(0)

@@ -76,7 +76,7 @@ def test_overrides_are_validated_like_the_file(tmp_path: Path) -> None:
         ({"search": {"sampler": {"type": "bayes"}}},
          "search.sampler.type must be one of cmaes, nsga2, sep-cmaes, tpe, got 'bayes'"),
         ({"scenarios": {"generators": [{"type": "moon"}]}},
-         "scenarios.generators[0].type must be one of dummy"),
+         "scenarios.generators[0].type must be one of aisles, clutter, corridor, dummy"),
         ({"search": {"sampler": {"type": "cmaes", "sigma0": 0}}},
          "search.sampler.sigma0 must be > 0.0, got 0.0"),
         ({"search": {"sampler": {"type": "cmaes", "popsize": 3}}},

@@ -5,8 +5,12 @@ frozen ``Params`` dataclass (validated on construction, errors name the field), 
 ``numpy.random.Generator`` or a seed; a seed gives the same batch bit for bit, and episode i does
 not depend on ``n_episodes``. Generators refuse impossible requests with a ValueError.
 
-Registered: ``paper_a``, ``paper_b``, ``paper_c`` (Section V of the paper), ``warehouse``,
-``library``.
+Registered: ``paper_a``, ``paper_b``, ``paper_c`` (Section V of the paper), ``warehouse`` (the
+fixed warehouse the first results were measured on), ``library``, and the procedural families
+whose sizes and counts are ranges drawn per scenario: ``aisles`` (a warehouse of rack rows,
+aisles, cross aisles and pillars), ``hall`` (an open hall), ``corridor`` (doors, head-on
+traffic) and ``clutter`` (boxes and cylinders). Their movers' behaviours are in
+``fuzzynav.sim.scenarios._movers``.
 """
 
 from __future__ import annotations
@@ -18,6 +22,10 @@ from typing import Any
 import numpy as np
 
 from fuzzynav.sim.scenarios._build import ObstacleSpec, episode, validate_episode
+from fuzzynav.sim.scenarios._movers import BEHAVIOURS, NON_YIELDING, MoverMix
+from fuzzynav.sim.scenarios.aisles import AislesParams, generate_aisles
+from fuzzynav.sim.scenarios.corridor import CorridorParams, generate_corridor
+from fuzzynav.sim.scenarios.hall import ClutterParams, HallParams, generate_clutter, generate_hall
 from fuzzynav.sim.scenarios.library import LibraryParams, generate_library
 from fuzzynav.sim.scenarios.paper import (
     PaperParams,
@@ -29,7 +37,14 @@ from fuzzynav.sim.scenarios.warehouse import WarehouseParams, generate_warehouse
 from fuzzynav.sim.world import World
 
 __all__ = [
+    "BEHAVIOURS",
+    "NON_YIELDING",
     "SCENARIOS",
+    "AislesParams",
+    "ClutterParams",
+    "CorridorParams",
+    "HallParams",
+    "MoverMix",
     "LibraryParams",
     "ObstacleSpec",
     "PaperParams",
@@ -81,3 +96,7 @@ register_scenario("paper_b", PaperParams, generate_paper_b)
 register_scenario("paper_c", PaperParams, generate_paper_c)
 register_scenario("warehouse", WarehouseParams, generate_warehouse)
 register_scenario("library", LibraryParams, generate_library)
+register_scenario("aisles", AislesParams, generate_aisles)
+register_scenario("hall", HallParams, generate_hall)
+register_scenario("corridor", CorridorParams, generate_corridor)
+register_scenario("clutter", ClutterParams, generate_clutter)

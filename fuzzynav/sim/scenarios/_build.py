@@ -11,6 +11,7 @@ from fuzzynav.sim.obstacles import obstacle_state
 from fuzzynav.sim.world import (
     KIND_CONSTANT_VELOCITY,
     KIND_PATROL,
+    KIND_SOCIAL,
     KIND_STATIC,
     Obstacles,
     World,
@@ -30,13 +31,16 @@ class ObstacleSpec:
     t_appear_s: float = 0.0  # [s]; negative: it was already walking for that long at t = 0
     velocity_xy: tuple[float, float] = (0.0, 0.0)  # KIND_CONSTANT_VELOCITY [m/s]
     patrol_xy: tuple[tuple[float, float], ...] = ()  # KIND_PATROL closed polyline [m]
-    speed_mps: float = 0.0  # KIND_PATROL [m/s]
+    speed_mps: float = 0.0  # KIND_PATROL, desired speed of KIND_SOCIAL [m/s]
+    go_s: float = 0.0  # stop and go: walks this long [s] ...
+    pause_s: float = 0.0  # ... then stands this long [s]; 0: never stops
+    group: int = -1  # KIND_SOCIAL pedestrians with the same id walk together; -1: alone
 
     @property
     def speed_max_mps(self) -> float:
         if self.kind == KIND_CONSTANT_VELOCITY:
             return float(np.hypot(*self.velocity_xy))
-        return self.speed_mps if self.kind == KIND_PATROL else 0.0
+        return self.speed_mps if self.kind in (KIND_PATROL, KIND_SOCIAL) else 0.0
 
 
 def episode(rects: np.ndarray, obstacles: Sequence[ObstacleSpec], start_pose: Sequence[float],
@@ -68,6 +72,9 @@ def episode(rects: np.ndarray, obstacles: Sequence[ObstacleSpec], start_pose: Se
         n_patrol=np.array([[len(o.patrol_xy) for o in obstacles]], np.int64).reshape(1, k),
         speed_mps=np.array([[o.speed_mps for o in obstacles]], float).reshape(1, k),
         valid=np.ones((1, k), bool),
+        go_s=np.array([[o.go_s for o in obstacles]], float).reshape(1, k),
+        pause_s=np.array([[o.pause_s for o in obstacles]], float).reshape(1, k),
+        group=np.array([[o.group for o in obstacles]], np.int64).reshape(1, k),
     )
     wps = np.asarray(waypoints, float).reshape(1, -1, 2)
     return World(walls=segs[None], wall_valid=np.ones((1, segs.shape[0]), bool), obstacles=obs,
