@@ -288,7 +288,7 @@ def _linked(xi, yi, ri, ai, xj, yj, rj, aj, gap, max_gap, max_dang, break_d, bre
 
 @numba.njit(cache=True, error_model="numpy")
 def _detect(ranges, angles, ca, sa, pose, range_min, range_max, max_gap, break_d, break_f, min_r,
-            max_r, extent_m, k_slots, out_c, out_r, out_rho, out_s, out_v):
+            max_r, max_obj_r, extent_m, k_slots, out_c, out_r, out_rho, out_s, out_v):
     batch, n = ranges.shape
     step = 2.0 * math.pi / n
     max_dang = (max_gap + 1.5) * step
@@ -305,6 +305,7 @@ def _detect(ranges, angles, ca, sa, pose, range_min, range_max, max_gap, break_d
     q_first = np.empty(n, np.int64)
     q_last = np.empty(n, np.int64)
     q_cluster = np.empty(n, np.int64)
+    q_near_r = np.empty(n)
     c_struct = np.empty(n, np.bool_)
     top_rho = np.empty(k_slots)
     top_q = np.empty(k_slots, np.int64)
@@ -346,12 +347,14 @@ def _detect(ranges, angles, ca, sa, pose, range_min, range_max, max_gap, break_d
                 first = m
                 break
         # Steps 3-4 in one pass around the ring from the first start: clusters, cut into pieces
-        # of at most 2 max_r from the cluster's first point; the K nearest pieces are kept.
+        # of at most 2 max_r from the cluster's first point; when a cluster closes, the pieces
+        # of a short one (not structure) are merged into one, and the K nearest are kept.
         # The reach is tracked squared: sqrt is monotone, so sqrt(max d^2) is max d exactly,
         # and the piece number is only recomputed near the next multiple of 2 max_r. The
         # returns before the first start are repeated after the last one, so the pass runs
         # over indices first .. first + n_ok - 1 without wrapping (piece ends may lie there).
         n_q = 0
+        q0 = 0  # the first piece of the open cluster
         n_top = 0
         n_c = -1
         fx = fy = reach2 = next2 = 0.0
@@ -382,22 +385,32 @@ def _detect(ranges, angles, ca, sa, pose, range_min, range_max, max_gap, break_d
                 num_prev = num
                 next2 = ((num + 1.0) * (2.0 * max_r)) ** 2 * (1.0 - 1e-9)
             if cut and m > 0:  # close the piece p0 .. a - 1
-                if n_top < k_slots or near_r < top_rho[n_top - 1]:  # ties keep scan order
-                    pos = min(n_top, k_slots - 1)
-                    while pos > 0 and top_rho[pos - 1] > near_r:
-                        top_rho[pos] = top_rho[pos - 1]
-                        top_q[pos] = top_q[pos - 1]
-                        pos -= 1
-                    top_rho[pos] = near_r
-                    top_q[pos] = n_q
-                    n_top = min(n_top + 1, k_slots)
                 q_near[n_q] = near
+                q_near_r[n_q] = near_r
                 q_first[n_q] = p0
                 q_last[n_q] = a - 1
                 q_cluster[n_q] = n_c
                 n_q += 1
-            if new_cluster and m > 0:
+            if new_cluster and m > 0:  # close the cluster: its pieces q0 .. n_q - 1
                 c_struct[n_c] = math.sqrt(reach2) > extent_m
+                if not c_struct[n_c]:  # one piece: the first nearest return of them all
+                    for g in range(q0 + 1, n_q):
+                        if q_near_r[g] < q_near_r[q0]:
+                            q_near[q0], q_near_r[q0] = q_near[g], q_near_r[g]
+                    q_last[q0] = q_last[n_q - 1]
+                    n_q = q0 + 1
+                for g in range(q0, n_q):
+                    piece_r = q_near_r[g]
+                    if n_top < k_slots or piece_r < top_rho[n_top - 1]:  # ties: scan order
+                        pos = min(n_top, k_slots - 1)
+                        while pos > 0 and top_rho[pos - 1] > piece_r:
+                            top_rho[pos] = top_rho[pos - 1]
+                            top_q[pos] = top_q[pos - 1]
+                            pos -= 1
+                        top_rho[pos] = piece_r
+                        top_q[pos] = g
+                        n_top = min(n_top + 1, k_slots)
+                q0 = n_q
             if m == n_ok:
                 break
             if new_cluster:
@@ -418,10 +431,11 @@ def _detect(ranges, angles, ca, sa, pose, range_min, range_max, max_gap, break_d
                 ia, ib = q_first[g], q_last[g]
                 chord_x, chord_y = px[ib] - px[ia], py[ib] - py[ia]
                 h = 0.5 * math.sqrt(chord_x * chord_x + chord_y * chord_y) + 0.5 * rho * step
-                rad = min(max(h, min_r), max_r)
+                cap = max_r if c_struct[q_cluster[g]] else max_obj_r
+                rad = min(max(h, min_r), cap)
                 for _ in range(3):
                     rad = h * (rho + rad) / math.sqrt(rho * rho + 2.0 * rho * rad)
-                rad = min(max(rad, min_r), max_r)
+                rad = min(max(rad, min_r), cap)
                 out_c[b, slot, 0] = px[near] + rad * ((px[near] - x0) / rho)
                 out_c[b, slot, 1] = py[near] + rad * ((py[near] - y0) / rho)
                 out_r[b, slot] = rad
@@ -455,7 +469,8 @@ def detect(params, ranges_m, angles, est_pose):
             np.ascontiguousarray(est_pose, dtype=np.float64), float(params.range_min_m),
             float(params.range_max_m), int(params.max_gap_beams), float(params.break_distance_m),
             float(params.break_angle_factor), float(params.min_radius_m),
-            float(params.max_radius_m), float(params.structure_extent_m), k, *out)
+            float(params.max_radius_m), float(params.max_object_radius_m),
+            float(params.structure_extent_m), k, *out)
     return out
 
 

@@ -12,13 +12,18 @@ Per scan:
    ``break_distance_m + break_angle_factor * range * angle_step``; up to ``max_gap_beams``
    missing beams inside a cluster are bridged (dropouts do not split an obstacle). The scan is
    circular: a cluster may span the last and the first beams.
-3. Clusters are cut into pieces no longer than ``2 * max_radius_m`` (distance from the cluster's
-   first point), so a wall becomes a chain of circles of bounded radius.
+3. Clusters longer than ``structure_extent_m`` (walls, racks) are cut into pieces no longer than
+   ``2 * max_radius_m`` (distance from the cluster's first point), so a wall becomes a chain of
+   circles of bounded radius. A shorter cluster (a person, a pallet, a large drum) is one piece,
+   sized whole up to ``max_object_radius_m``: capping it at the wall pieces' radius made an
+   obstacle of 0.58 m two circles of 0.5 m, smaller than it is, each.
 4. Each piece becomes a circle: the half chord ``h`` of its end points (plus half a beam step)
    and the range ``rho`` of its nearest return give the radius of the circle that a sensor at
    ``rho + r`` from its centre would see with that chord, ``h = r sqrt(rho^2 + 2 rho r) /
-   (rho + r)`` (solved by fixed-point iteration); the centre lies ``r`` beyond the nearest
-   return along its beam. The K nearest pieces are the detections.
+   (rho + r)`` (solved by fixed-point iteration) within ``[min_radius_m, max_radius_m]`` for a
+   piece of structure and ``[min_radius_m, max_object_radius_m]`` for a whole cluster; the
+   centre lies ``r`` beyond the nearest return along its beam. The K nearest pieces are the
+   detections.
 5. Detections are associated with the previous scan's tracks (fixed K slots) by greedy nearest
    neighbour within ``gate_m`` of each track's predicted centre.
 6. Each track's centre and velocity are a constant-velocity Kalman filter (per axis, white
@@ -59,7 +64,8 @@ class PerceptionParams:
     break_distance_m: float = 0.15  # neighbouring returns farther apart start a new cluster [m]
     break_angle_factor: float = 3.0  # ... plus this many times range * beam step [-]
     min_radius_m: float = 0.05  # smallest circle fitted to a cluster [m]
-    max_radius_m: float = 0.5  # largest circle; longer clusters become chains [m]
+    max_radius_m: float = 0.5  # largest circle of a chain along structure [m]
+    max_object_radius_m: float = 1.0  # largest circle of a cluster shorter than structure [m]
     structure_extent_m: float = 1.5  # clusters longer than this are static structure [m]
     gate_m: float = 0.5  # association gate around a track's predicted centre [m]
     centre_noise_std_m: float = 0.03  # std of a fitted centre, per axis [m]
@@ -79,8 +85,9 @@ class PerceptionParams:
                 raise ValueError(f"perception.{name} must be > 0")
         if not self.range_max_m > self.range_min_m:
             raise ValueError("perception.range_max_m must be greater than range_min_m")
-        if not self.max_radius_m >= self.min_radius_m:
-            raise ValueError("perception.max_radius_m must be >= min_radius_m")
+        for name in ("max_radius_m", "max_object_radius_m"):
+            if not getattr(self, name) >= self.min_radius_m:
+                raise ValueError(f"perception.{name} must be >= min_radius_m")
         if self.break_angle_factor < 0:
             raise ValueError("perception.break_angle_factor must be >= 0")
 
@@ -230,14 +237,16 @@ def detect(params: PerceptionParams, ranges_m: np.ndarray, angles_rad: np.ndarra
     cluster = np.cumsum(fstart) - 1  # (n,)
     c_first = np.flatnonzero(fstart)  # (C,)
 
-    # Step 3: pieces of at most 2 * max_radius from the cluster's first point (made monotone).
+    # Step 3: structure in pieces of at most 2 * max_radius from the cluster's first point
+    # (made monotone); a shorter cluster is one piece.
     gx, gy = fx - fx[c_first][cluster], fy - fy[c_first][cluster]
     d0 = np.sqrt(gx * gx + gy * gy)  # (n,) from the cluster's first point [m]
     big = 4.0 * params.range_max_m + 1.0
     reach = np.maximum.accumulate(d0 + cluster * big) - cluster * big  # (n,)
     c_last = np.append(c_first[1:], n) - 1
     extent = reach[c_last]  # (C,) [m]
-    piece_no = np.floor(reach / (2.0 * params.max_radius_m))
+    long = extent[cluster] > params.structure_extent_m  # (n,) the return's cluster is structure
+    piece_no = np.where(long, np.floor(reach / (2.0 * params.max_radius_m)), 0.0)
     p_start = fstart.copy()
     p_start[1:] |= piece_no[1:] != piece_no[:-1]
     p_first = np.flatnonzero(p_start)  # (Q,)
@@ -252,12 +261,13 @@ def detect(params: PerceptionParams, ranges_m: np.ndarray, angles_rad: np.ndarra
     ux, uy = (fx[near] - ex0) / rho, (fy[near] - ey0) / rho
     chord_x, chord_y = fx[p_last] - fx[p_first], fy[p_last] - fy[p_first]  # (Q,) [m]
     h = 0.5 * np.sqrt(chord_x * chord_x + chord_y * chord_y) + 0.5 * rho * step
-    rad = np.clip(h, params.min_radius_m, params.max_radius_m)
+    struct = long[p_first]  # (Q,)
+    cap = np.where(struct, params.max_radius_m, params.max_object_radius_m)  # (Q,) [m]
+    rad = np.clip(h, params.min_radius_m, cap)
     for _ in range(3):
         rad = h * (rho + rad) / np.sqrt(rho * rho + 2.0 * rho * rad)
-    rad = np.clip(rad, params.min_radius_m, params.max_radius_m)
+    rad = np.clip(rad, params.min_radius_m, cap)
     cx, cy = fx[near] + rad * ux, fy[near] + rad * uy
-    struct = extent[cluster[p_first]] > params.structure_extent_m
 
     # The K nearest pieces of each episode, nearest first (stable: scan order breaks ties).
     q_ep = ep[p_first]  # (Q,)

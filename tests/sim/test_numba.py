@@ -311,3 +311,22 @@ def test_numba_obstacle_state_and_clearance_equal_numpy():
         np.testing.assert_allclose(clearance(world, ref, xy, 0.2, backend="numba"),
                                    clearance(world, ref, xy, 0.2, backend="numpy"), rtol=0,
                                    atol=1e-12)
+
+
+@needs_numba
+def test_numba_detect_large_objects_equals_numpy():
+    """Discs of 0.3-0.9 m among walls: short clusters wider than a wall piece are one circle in
+    both (the compiled pass merges the pieces it cut), long ones are chains."""
+    lidar = LidarParams(n_beams=400, dropout_prob=0.02)
+    angles = beam_angles(lidar)
+    params = PerceptionParams(n_slots=40)  # the discs too, not only the nearest rack pieces
+    rng = np.random.default_rng(7)
+    for seed in range(3):
+        pose, walls, wall_valid, centre, radius, active = _warehouse_scene(seed=seed)
+        radius = rng.uniform(0.3, 0.9, radius.shape)
+        ranges = scan(lidar, cast_rays(pose, angles, walls, wall_valid, centre, radius, active,
+                                       backend="numpy"), rng)
+        ref = detect(params, ranges, angles, pose, backend="numpy")
+        fast = detect(params, ranges, angles, pose, backend="numba")
+        assert (ref.valid & ~ref.structure & (ref.radius_m > params.max_radius_m)).any()
+        _assert_same_detections(fast, ref)

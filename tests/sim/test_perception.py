@@ -60,6 +60,8 @@ def _loop_detect(p: PerceptionParams, ranges, angles, pose):
             reach = max(reach, math.hypot(pts[i][0] - fx, pts[i][1] - fy))
             numbers.append(math.floor(reach / (2 * p.max_radius_m)))
         structure = reach > p.structure_extent_m
+        if not structure:  # a short cluster is one piece
+            numbers = [0] * len(cl)
         piece = [cl[0]]
         for a in range(1, len(cl)):
             if numbers[a] != numbers[a - 1]:
@@ -73,10 +75,11 @@ def _loop_detect(p: PerceptionParams, ranges, angles, pose):
         rho = ranges[near]
         (ax, ay), (bx, by) = pts[piece[0]], pts[piece[-1]]
         h = 0.5 * math.hypot(bx - ax, by - ay) + 0.5 * rho * step
-        rad = min(max(h, p.min_radius_m), p.max_radius_m)
+        cap = p.max_radius_m if structure else p.max_object_radius_m
+        rad = min(max(h, p.min_radius_m), cap)
         for _ in range(3):
             rad = h * (rho + rad) / math.sqrt(rho * rho + 2 * rho * rad)
-        rad = min(max(rad, p.min_radius_m), p.max_radius_m)
+        rad = min(max(rad, p.min_radius_m), cap)
         ux, uy = (pts[near][0] - x0) / rho, (pts[near][1] - y0) / rho
         circles.append((rho, (pts[near][0] + rad * ux, pts[near][1] + rad * uy), rad, structure))
     circles = sorted(circles, key=lambda c: c[0])[: p.n_slots]  # sorted() is stable
@@ -269,3 +272,45 @@ def test_head_on_mover_speed_and_heading():
     heading = np.degrees(np.abs((heading + np.pi) % (2 * np.pi) - np.pi))
     assert err.mean() < 0.05 and np.percentile(err, 90) < 0.05
     assert heading.mean() < 20 and np.percentile(heading, 90) < 20
+
+
+def _oncoming_disc(params: PerceptionParams, radius_m: float):
+    """A disc coming head-on at 0.5 m/s from 5 m, tracked for 2 s; the last estimates."""
+    lidar = LidarParams(n_beams=400, range_noise_std_m=0.0)
+    angles = beam_angles(lidar)
+    state = TrackState.empty(1, params.n_slots)
+    empty_walls, no_walls = np.zeros((1, 0, 2, 2)), np.zeros((1, 0), bool)
+    pose = np.zeros((1, 3))
+    for k in range(20):
+        t = 0.1 * k
+        centre = np.array([[[5.0 - 0.5 * t, 0.0]]])
+        ranges = scan(lidar, cast_rays(pose, angles, empty_walls, no_walls, centre,
+                                       np.array([[radius_m]]), np.ones((1, 1), bool)), None)
+        state, est = perceive(params, state, ranges, angles, pose, t)
+    return est, detect(params, ranges, angles, pose), centre[0, 0]
+
+
+def test_an_oncoming_large_obstacle_is_perceived_at_its_size():
+    """0.58 m (above the wall pieces' 0.5 m): one detection, its radius and centre within 2 cm;
+    one track of that size, moving toward the robot."""
+    for radius in (0.58, 0.7):  # 0.75 m and more spans structure_extent_m: a chain
+        est, det, centre = _oncoming_disc(PerceptionParams(n_slots=3), radius)
+        assert det.valid[0].sum() == 1 and not det.structure[0].any(), radius
+        np.testing.assert_allclose(det.radius_m[0, 0], radius, atol=0.02)
+        np.testing.assert_allclose(det.centre_xy[0, 0], centre, atol=0.02)
+        assert est.valid[0].sum() == 1
+        slot = int(np.argmax(est.valid[0]))
+        np.testing.assert_allclose(est.radius_m[0, slot], radius, atol=0.02)
+        assert est.velocity_xy[0, slot, 0] < -0.3
+
+
+def test_object_radius_cap_is_configurable():
+    est, _, _ = _oncoming_disc(PerceptionParams(n_slots=3, max_object_radius_m=0.4), 0.58)
+    assert est.valid[0].sum() == 1
+    np.testing.assert_allclose(est.radius_m[0][est.valid[0]], 0.4)
+    try:
+        PerceptionParams(max_object_radius_m=0.01)
+    except ValueError as err:
+        assert "perception.max_object_radius_m" in str(err)
+    else:
+        raise AssertionError("a cap below min_radius_m was accepted")
