@@ -1,10 +1,12 @@
-"""``fuzzynav tune-baseline dwa CONFIG``: tune a baseline's weights as the controller is tuned.
+"""``fuzzynav tune-baseline dwa|mppi CONFIG``: tune a baseline's weights as the controller is
+tuned.
 
 The same config gives the same scenarios (train, validation), the same robot, lidar,
 perception and noise, the same cost, the same sampler and the same budget
 (``search.generations x search.population`` plus the warm start) as ``fuzzynav tune``; only the
-parameter vector differs: the baseline's named weights in their unit box
-(``fuzzynav.baselines.DwaCodec``). The loop is :func:`tuning.study.run_search`; the study lives
+parameter vector differs: the baseline's named weights in their unit box (its registered
+codec, ``fuzzynav.baselines.DwaCodec`` or ``MppiCodec``). The loop is
+:func:`tuning.study.run_search`; the study lives
 in its own journal, ``<run dir>/<baseline>-journal.log``, so rerunning resumes it and the
 controller's study is never touched. Selection follows ``tuning.export``: the best
 ``search.n_validate`` trials by training cost, the recombined means of ``search.mean_windows``
@@ -12,7 +14,7 @@ and the warm start are re-run on the validation split and the best there is writ
 ``<run dir>/<baseline>.json``;
 ``<run dir>/<baseline>-report.md`` puts its validation and test metrics beside the defaults'.
 
-Each generation is one batched rollout of population x scenarios (:class:`DwaEpisodes`), split
+Each generation is one batched rollout of population x scenarios (:class:`BaselineEpisodes`), split
 over ``n_jobs`` processes by :func:`tuning.parallel.run_batch`, exactly as the controller's.
 """
 
@@ -27,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from fuzzynav.baselines import DwaCodec, DwaParams, dwa_policy, save_dwa_weights
+from fuzzynav.baselines import BASELINES, Baseline, get_baseline
 from fuzzynav.sim.noise import ScenarioNoise
 from fuzzynav.sim.rollout import RolloutConfig, RolloutResult, rollout
 from fuzzynav.sim.world import World, tile_world
@@ -35,17 +37,24 @@ from tuning.config import TuneConfig
 from tuning.objective import BatchObjective, Evaluation
 from tuning.simulation import rollout_config
 
-__all__ = ["DwaEpisodes", "TUNABLE", "benchmark_baseline", "build_baseline_objective",
+__all__ = ["TUNABLE", "BaselineEpisodes", "benchmark_baseline", "build_baseline_objective",
            "tune_baseline"]
 
 HELP = "Tune a baseline's weights like a controller."
 
-TUNABLE = ("dwa",)  # baselines with a weights codec
+TUNABLE = tuple(name for name, b in BASELINES.items() if b.tunable)  # ("dwa", "mppi")
+
+
+def _tunable(name: str) -> Baseline:
+    if name not in TUNABLE:
+        raise ValueError(f"baseline {name!r} has no weights to tune; tunable: {list(TUNABLE)}")
+    return get_baseline(name)
 
 
 @dataclass(frozen=True)
-class DwaEpisodes:
-    """Picklable ``(X (p, D), seeds (s,), kinds (s,)) -> {metric: (p, s)}`` for DWA weights.
+class BaselineEpisodes:
+    """Picklable ``(X (p, D), seeds (s,), kinds (s,)) -> {metric: (p, s)}`` for a baseline's
+    weights (``name``, a registered tunable baseline).
 
     Like ``tuning.simulation.SimulationEpisodes``: every candidate drives every scenario in ONE
     rollout of ``p * s`` episodes, candidate index outer (``tile_world``), each candidate's
@@ -54,6 +63,7 @@ class DwaEpisodes:
     ``kinds[j]`` (the episode-function contract of ``tuning.parallel``).
     """
 
+    name: str  # the registered baseline
     generators: tuple[tuple[str, Any], ...]  # (registered scenario name, its Params)
     rollout_config: RolloutConfig  # robot, lidar, perception, time limit, noise
 
@@ -65,8 +75,10 @@ class DwaEpisodes:
         X = np.atleast_2d(np.asarray(X, dtype=float))
         seeds = np.asarray(seeds, dtype=np.uint64)
         world = tile_world(scenario_batch(self.generators, seeds, kinds), len(X))
-        weights = DwaCodec().decode(X).take(np.repeat(np.arange(len(X)), len(seeds)))  # (P S,)
-        policy = dwa_policy(self.rollout_config.robot, weights)
+        baseline = _tunable(self.name)
+        index = np.repeat(np.arange(len(X)), len(seeds))  # (P S,) candidate index outer
+        weights = baseline.codec().decode(X).take(index)
+        policy = baseline.policy(self.rollout_config.robot, dataclasses.asdict(weights))
         config = dataclasses.replace(self.rollout_config, record=record)
         return world, rollout(world, policy, config, ScenarioNoise(seeds, len(X)))
 
@@ -81,19 +93,19 @@ class DwaEpisodes:
 
 def build_baseline_objective(config: TuneConfig, name: str = "dwa") -> BatchObjective:
     """The objective over a baseline's weights, on the config's scenarios and cost."""
-    if name not in TUNABLE:
-        raise ValueError(f"baseline {name!r} has no weights to tune; tunable: {list(TUNABLE)}")
-    codec = DwaCodec()
-    episodes = DwaEpisodes(
+    baseline = _tunable(name)
+    codec = baseline.codec()
+    episodes = BaselineEpisodes(
+        name=name,
         generators=tuple((g.type, g.params) for g in config.scenarios.generators),
         rollout_config=rollout_config(config),
     )
 
     def export(x: np.ndarray, path: Path) -> None:
-        save_dwa_weights(path, codec.decode(x), {"config": config.name})
+        baseline.save_weights(path, codec.decode(x), {"config": config.name})
 
-    return BatchObjective(episodes=episodes, names=codec.names, x0=codec.encode(DwaParams()),
-                          config=config, exporter=export)
+    return BatchObjective(episodes=episodes, names=codec.names,
+                          x0=codec.encode(codec.params_type()), config=config, exporter=export)
 
 
 def benchmark_baseline(config: TuneConfig, name: str = "dwa", n_jobs: int | None = None,
@@ -174,7 +186,7 @@ def tune_baseline(config: TuneConfig, name: str = "dwa", progress: bool | None =
         "unit_vector": X[best].tolist(),
     }
     path = run_dir / f"{name}.json"
-    save_dwa_weights(path, DwaCodec().decode(X[best]), provenance)
+    get_baseline(name).save_weights(path, get_baseline(name).codec().decode(X[best]), provenance)
     pair = np.vstack([X[best], objective.x0])  # (2, D): tuned, defaults
     rows = {"validation": _split_rows(validation, [best, len(X) - 1]),
             "test": _split_rows(objective.evaluate(pair, config.scenarios.test.seed, "test"),
@@ -220,7 +232,8 @@ def _write_report(path: Path, config: TuneConfig, name: str, provenance: dict[st
     def cell(value: float | None) -> str:
         return "n/a" if value is None else f"{value:.3f}"
 
-    tuned = DwaCodec().decode(np.asarray(provenance["unit_vector"]))
+    codec = get_baseline(name).codec()
+    tuned, default = codec.decode(np.asarray(provenance["unit_vector"])), codec.params_type()
     lines = [
         f"# {name}: tuned weights beside the defaults ({config.name})",
         "",
@@ -238,8 +251,8 @@ def _write_report(path: Path, config: TuneConfig, name: str, provenance: dict[st
                   for key, label in _REPORT_METRICS]
         lines.append("")
     lines += ["## weights", "", "| weight | tuned | default |", "|---|---|---|"]
-    lines += [f"| {n} | {getattr(tuned, n):.4g} | {getattr(DwaParams(), n):.4g} |"
-              for n in DwaCodec.names]
+    lines += [f"| {n} | {getattr(tuned, n):.4g} | {getattr(default, n):.4g} |"
+              for n in codec.names]
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
 
 

@@ -1,4 +1,5 @@
-"""``fuzzynav tune-baseline dwa``: the study loop over DWA's weights, at a tiny budget."""
+"""``fuzzynav tune-baseline dwa|mppi``: the study loop over a baseline's weights, at a tiny
+budget."""
 
 from __future__ import annotations
 
@@ -6,11 +7,12 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 import yaml
 
-from fuzzynav.baselines import DwaCodec, load_dwa_weights
+from fuzzynav.baselines import MppiCodec, load_dwa_weights, load_mppi_weights
 from fuzzynav.cli import main
-from tuning.baseline_tuning import DwaEpisodes, build_baseline_objective
+from tuning.baseline_tuning import BaselineEpisodes, build_baseline_objective
 from tuning.config import load_config
 
 
@@ -36,10 +38,11 @@ def _no_constant(name: str) -> None:
     raise AssertionError(f"{name} in a JSON file")
 
 
-def test_episodes_follow_the_contract(tmp_path: Path) -> None:
-    objective = build_baseline_objective(load_config(_config(tmp_path)))
-    episodes: DwaEpisodes = objective.episodes
-    X = np.stack([objective.x0, np.full(len(DwaCodec.names), 0.3)])
+@pytest.mark.parametrize("name", ["dwa", "mppi"])
+def test_episodes_follow_the_contract(tmp_path: Path, name: str) -> None:
+    objective = build_baseline_objective(load_config(_config(tmp_path)), name)
+    episodes: BaselineEpisodes = objective.episodes
+    X = np.stack([objective.x0, np.full(len(objective.names), 0.3)])
     seeds = np.array([11, 12], dtype=np.uint64)
     both = episodes(X, seeds, np.zeros(2, int))
     alone = episodes(X[1:], seeds[1:], np.zeros(1, int))
@@ -48,15 +51,16 @@ def test_episodes_follow_the_contract(tmp_path: Path) -> None:
         np.testing.assert_array_equal(value[0], both[key][1, 1], err_msg=key)
 
 
-def test_batched_population_equals_each_candidate_alone(tmp_path: Path) -> None:
+@pytest.mark.parametrize("name", ["dwa", "mppi"])
+def test_batched_population_equals_each_candidate_alone(tmp_path: Path, name: str) -> None:
     path = _config(tmp_path)
     data = yaml.safe_load(path.read_text())
     data["scenarios"]["generators"] = [{"type": "paper_a"}, {"type": "warehouse"}]
     data["simulation"]["max_time_s"] = 8.0  # long enough for the weights to matter
     path.write_text(yaml.safe_dump(data))
-    objective = build_baseline_objective(load_config(path))
-    episodes: DwaEpisodes = objective.episodes
-    X = np.vstack([objective.x0, np.random.default_rng(0).random((2, len(DwaCodec.names)))])
+    objective = build_baseline_objective(load_config(path), name)
+    episodes: BaselineEpisodes = objective.episodes
+    X = np.vstack([objective.x0, np.random.default_rng(0).random((2, len(objective.names)))])
     seeds, kinds = np.array([11, 12], dtype=np.uint64), np.array([0, 1])
     population = episodes(X, seeds, kinds)  # one rollout of 3 x 2 episodes
     assert len(np.unique(population["smoothness"][:, 0])) == 3  # the candidates differ
@@ -107,3 +111,21 @@ def test_benchmark_times_a_generation_beside_the_controllers(tmp_path: Path, cap
     assert "one generation (4 candidates x 2 scenarios, 1 process(es)): dwa " in out
     assert "fuzzy controller" in out
     assert not (tmp_path / "results" / "tiny" / "dwa-journal.log").exists()
+
+
+def test_tune_baseline_mppi_writes_valid_weights(tmp_path: Path) -> None:
+    config = _config(tmp_path)
+    assert main(["tune-baseline", "mppi", str(config), "--no-progress"]) == 0
+    run_dir = tmp_path / "results" / "tiny"
+    weights = load_mppi_weights(run_dir / "mppi.json")
+    doc = json.loads((run_dir / "mppi.json").read_text(), parse_constant=_no_constant)
+    assert doc["format"] == "fuzzynav-mppi/1"
+    assert doc["provenance"]["baseline"] == "mppi"
+    assert doc["provenance"]["complete_trials"] == 5  # warm start + 1 generation of 4
+    assert MppiCodec().decode(np.asarray(doc["provenance"]["unit_vector"])) == weights
+    assert (run_dir / "mppi-journal.log").is_file()
+    assert not (run_dir / "dwa-journal.log").exists()
+    report = (run_dir / "mppi-report.md").read_text()
+    for heading in ("# mppi: tuned weights", "## test (2 scenarios)", "| temperature |",
+                    "| twirling_weight |"):
+        assert heading in report, heading
