@@ -4,7 +4,9 @@ mppi_update` written as a loop over episodes, samples and horizon periods.
 Imported only when the numba backend is selected. The same operations as the numpy reference
 (sums over the horizon are sequential here, pairwise in numpy, so the two agree to rounding);
 ``tests/baselines/test_mppi.py`` holds them to 1e-9. Unlike the reference it skips the slots that
-cannot reach a rollout point and computes no (A, K, T) temporaries.
+cannot reach a rollout point, takes no square root for a point farther from a slot than every
+threshold (its gap is then above them all and adds no cost), and computes no (A, K, T)
+temporaries.
 """
 
 from __future__ import annotations
@@ -74,6 +76,7 @@ def _update(track, vmax, dv, dt, robot_r, weights, pose, wheels, target, is_goal
     ox = np.empty((n_s, n_t))
     oy = np.empty((n_s, n_t))
     slots = np.empty(n_s, np.int64)
+    near_sq = np.empty(n_s)
     for a in range(n_a):
         wt = weights[a]
         # The obstacles' predicted centres; a slot farther than the robot can travel plus the
@@ -90,6 +93,8 @@ def _update(track, vmax, dv, dt, robot_r, weights, pose, wheels, target, is_goal
             if d0 > limit:
                 continue
             slots[n_on] = s
+            near = radius[a, s] + robot_r + max(wt[_MARGIN], wt[_INFLATION])
+            near_sq[n_on] = near * near
             n_on += 1
             for t in range(n_t):
                 tau = dt * (t + 1)
@@ -138,8 +143,10 @@ def _update(track, vmax, dv, dt, robot_r, weights, pose, wheels, target, is_goal
                 gap = math.inf
                 for i in range(n_on):
                     s = slots[i]
-                    g = math.hypot(cx - ox[s, t], cy - oy[s, t]) - (radius[a, s] + robot_r)
-                    gap = min(gap, g)
+                    dx, dy = cx - ox[s, t], cy - oy[s, t]
+                    d_sq = dx * dx + dy * dy
+                    if d_sq < near_sq[i]:  # else its gap is above every threshold
+                        gap = min(gap, math.sqrt(d_sq) - (radius[a, s] + robot_r))
                 if gap <= 0.0:
                     collided = True
                 critical += max(wt[_MARGIN] - gap, 0.0)
