@@ -287,11 +287,9 @@ def _linked(xi, yi, ri, ai, xj, yj, rj, aj, gap, max_gap, max_dang, break_d, bre
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _detect(ranges, angles, ca, sa, pose, range_min, range_max, max_gap, break_d, break_f, min_r,
-            max_r, max_obj_r, extent_m, k_slots, out_c, out_r, out_rho, out_s, out_v):
+def _detect(ranges, angles, ca, sa, steps, pose, range_min, range_max, max_gap, break_d, break_f,
+            min_r, max_r, max_obj_r, extent_m, k_slots, out_c, out_r, out_rho, out_s, out_v):
     batch, n = ranges.shape
-    step = 2.0 * math.pi / n
-    max_dang = (max_gap + 1.5) * step
     # The returns of one scan, in beam order (a ring): beam index, world point, range, angle.
     beam = np.empty(n, np.int64)
     px = np.empty(2 * n)  # 2 n: the ring's wrap repeated (steps 3-4)
@@ -310,6 +308,8 @@ def _detect(ranges, angles, ca, sa, pose, range_min, range_max, max_gap, break_d
     top_rho = np.empty(k_slots)
     top_q = np.empty(k_slots, np.int64)
     for b in range(batch):
+        step = steps[b]  # the scan's beam step [rad] (perception.beam_step)
+        max_dang = (max_gap + 1.5) * step
         x0, y0, th = pose[b, 0], pose[b, 1], pose[b, 2]
         ct, st = math.cos(th), math.sin(th)
         n_ok = 0
@@ -451,13 +451,13 @@ def _detect(ranges, angles, ca, sa, pose, range_min, range_max, max_gap, break_d
                 out_v[b, slot] = False
 
 
-def detect(params, ranges_m, angles, est_pose):
+def detect(params, ranges_m, angles, est_pose, steps):
     """Steps 1-4 of ``fuzzynav.sim.perception`` compiled: (centre, radius, range, structure,
     valid) arrays of ``Detections``.
 
     One pass over the beams compacts the returns (without a branch), one vectorised pass links
     each to the previous one, one pass around the ring cuts clusters into pieces and keeps the
-    K nearest; nothing is allocated per episode."""
+    K nearest; nothing is allocated per episode. ``steps``: (B,) or (1,) beam steps [rad]."""
     batch, n_beams = ranges_m.shape
     k = int(params.n_slots)
     out = (np.empty((batch, k, 2)), np.empty((batch, k)), np.empty((batch, k)),
@@ -466,6 +466,7 @@ def detect(params, ranges_m, angles, est_pose):
     shape = (batch, n_beams)  # (R,) angles are broadcast (stride 0), not copied
     _detect(np.ascontiguousarray(ranges_m, dtype=np.float64), np.broadcast_to(angles, shape),
             np.broadcast_to(np.cos(angles), shape), np.broadcast_to(np.sin(angles), shape),
+            np.broadcast_to(np.asarray(steps, dtype=np.float64), (batch,)),
             np.ascontiguousarray(est_pose, dtype=np.float64), float(params.range_min_m),
             float(params.range_max_m), int(params.max_gap_beams), float(params.break_distance_m),
             float(params.break_angle_factor), float(params.min_radius_m),

@@ -6,7 +6,11 @@ B = 1, exactly as the simulator does for a batch.
 Per scan:
 
 1. A beam returns only if its range is finite and in ``[range_min, range_max)``; ``+inf``,
-   ``-inf`` and ``nan`` (REP 117 and driver conventions) are no return.
+   ``-inf`` and ``nan`` (REP 117 and driver conventions) are no return. (Telling an invalid
+   scan from a free one is the runtime's job: ``fuzzynav.runtime``.) The beam angles must be
+   finite and go counter-clockwise within one turn; the angular beam step is the scan's own
+   (:func:`beam_step`: ``2 pi / R`` for a full turn, the real step for a lidar that covers less),
+   and a scan that covers less than a turn does not wrap round from its last beam to its first.
 2. Returns are projected to the world frame with the ESTIMATED pose (the lidar sits at the
    robot's centre). Consecutive returns belong to one cluster unless they are farther apart than
    ``break_distance_m + break_angle_factor * range * angle_step``; up to ``max_gap_beams``
@@ -50,7 +54,7 @@ import numpy as np
 from fuzzynav.controllers.obstacles import ObstacleEstimates
 from fuzzynav.sim.backend import resolve_backend
 
-__all__ = ["Detections", "PerceptionParams", "TrackState", "detect", "perceive"]
+__all__ = ["Detections", "PerceptionParams", "TrackState", "beam_step", "detect", "perceive"]
 
 
 @dataclass(frozen=True)
@@ -170,17 +174,59 @@ def perceive(
     return new, new.estimates()
 
 
+_FULL_TURN_RTOL = 1e-6  # angles whose mean step is 2 pi / R to this relative tolerance: a full turn
+
+
+def beam_step(angles_rad: np.ndarray) -> np.ndarray:
+    """(B,) angular step between neighbouring beams [rad] of (R,) or (B, R) beam angles.
+
+    The angles must be finite and go counter-clockwise (each step in [0, 2 pi) modulo a turn,
+    as ``scan.angles`` of an RPLIDAR or ``angle_min + k * angle_increment``), within one turn.
+    The step is the mean over the scan's span, ``(a[R-1] - a[0] mod 2 pi) / (R - 1)``; where that
+    is a full turn's ``2 pi / R`` (to ``_FULL_TURN_RTOL``, as for the simulator's evenly spaced
+    beams) it is exactly ``2 pi / R``, so full-turn results do not depend on the rounding of the
+    angles. A single beam has the step of a full turn.
+
+    Raises:
+        ValueError: no beams, a non-finite angle, or angles that turn back or wrap round twice.
+    """
+    a = np.atleast_2d(np.asarray(angles_rad, dtype=float))  # (B or 1, R)
+    n_beams = a.shape[1]
+    if n_beams == 0:
+        raise ValueError("empty scan: no beams")
+    if not np.isfinite(a).all():
+        raise ValueError("beam angles must be finite (drop beams whose angle is unknown)")
+    turn = 2.0 * math.pi
+    full = np.full(a.shape[0], turn / n_beams)
+    if n_beams == 1:
+        return full
+    steps = np.mod(np.diff(a, axis=1), turn)  # (B, R - 1), each in [0, 2 pi)
+    if np.any(steps.sum(axis=1) > turn * (1.0 + 1e-9)):
+        raise ValueError("beam angles must go counter-clockwise in order, within one turn "
+                         "(reverse a clockwise scan)")
+    mean = np.mod(a[:, -1] - a[:, 0], turn) / (n_beams - 1)  # (B,)
+    if np.any(mean <= 0.0):
+        raise ValueError("beam angles must span more than one direction")
+    return np.where(np.abs(mean * n_beams / turn - 1.0) <= _FULL_TURN_RTOL, full, mean)
+
+
 def detect(params: PerceptionParams, ranges_m: np.ndarray, angles_rad: np.ndarray,
            est_pose: np.ndarray, backend: str | None = None) -> Detections:
     """Steps 1-4 of the module docstring: the K nearest circles of one scan.
 
     ``backend``: ``"numpy"`` (the reference), ``"numba"`` (the same algorithm compiled) or None
     for automatic (``fuzzynav.sim.backend``).
+
+    Raises:
+        ValueError: an empty scan, or beam angles :func:`beam_step` refuses.
     """
+    if np.ndim(ranges_m) != 2 or np.shape(ranges_m)[1] == 0:
+        raise ValueError(f"ranges must be (B, R) with R >= 1 beams, got shape {np.shape(ranges_m)}")
+    step_b = beam_step(angles_rad)  # (B,) or (1,) [rad]
     if resolve_backend(backend) == "numba":
         from fuzzynav.sim import _numba
 
-        c, r, rho, s, v = _numba.detect(params, ranges_m, angles_rad, est_pose)
+        c, r, rho, s, v = _numba.detect(params, ranges_m, angles_rad, est_pose, step_b)
         return Detections(centre_xy=c, radius_m=r, range_m=rho, structure=s, valid=v)
     batch, n_beams = ranges_m.shape
     k_slots = int(params.n_slots)
@@ -193,7 +239,7 @@ def detect(params: PerceptionParams, ranges_m: np.ndarray, angles_rad: np.ndarra
     ct, st = np.cos(est_pose[:, 2:3]), np.sin(est_pose[:, 2:3])  # (B, 1)
     px = est_pose[:, 0:1] + r * (ca * ct - sa * st)  # (B, R) world-frame return [m]
     py = est_pose[:, 1:2] + r * (sa * ct + ca * st)
-    step = 2.0 * math.pi / n_beams  # nominal beam step [rad]
+    step = np.broadcast_to(step_b, (batch,))[:, None]  # (B, 1) beam step [rad]
 
     # Step 2: link each return to the previous return within max_gap_beams + 1 beams.
     prev = np.full((batch, n_beams), -1)
@@ -260,7 +306,7 @@ def detect(params: PerceptionParams, ranges_m: np.ndarray, angles_rad: np.ndarra
     ex0, ey0 = est_pose[ep[near], 0], est_pose[ep[near], 1]  # sensor position
     ux, uy = (fx[near] - ex0) / rho, (fy[near] - ey0) / rho
     chord_x, chord_y = fx[p_last] - fx[p_first], fy[p_last] - fy[p_first]  # (Q,) [m]
-    h = 0.5 * np.sqrt(chord_x * chord_x + chord_y * chord_y) + 0.5 * rho * step
+    h = 0.5 * np.sqrt(chord_x * chord_x + chord_y * chord_y) + 0.5 * rho * step[ep[near], 0]
     struct = long[p_first]  # (Q,)
     cap = np.where(struct, params.max_radius_m, params.max_object_radius_m)  # (Q,) [m]
     rad = np.clip(h, params.min_radius_m, cap)

@@ -6,22 +6,34 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from fuzzynav.robot import LidarParams
+from fuzzynav.sim.backend import numba_available
 from fuzzynav.sim.lidar import beam_angles, cast_rays, scan
-from fuzzynav.sim.perception import PerceptionParams, TrackState, detect, perceive
+from fuzzynav.sim.perception import (
+    PerceptionParams,
+    TrackState,
+    beam_step,
+    detect,
+    perceive,
+)
 from fuzzynav.sim.policies import go_to_target_policy
 from fuzzynav.sim.rollout import RolloutConfig, init_state, step
 from fuzzynav.sim.scenarios.paper import PaperParams, generate_paper_b, generate_paper_c
 from fuzzynav.sim.world import rectangles_to_segments
 
 P = PerceptionParams(n_slots=3)
+_BACKENDS = ["numpy", pytest.param("numba", marks=pytest.mark.skipif(
+    not numba_available(), reason="numba is not installed"))]
 
 
 def _loop_detect(p: PerceptionParams, ranges, angles, pose):
     """One episode, one beam at a time."""
     n_beams = len(ranges)
-    step = 2 * math.pi / n_beams
+    span = (angles[-1] - angles[0]) % (2 * math.pi)  # the real beam step, as beam_step gives it
+    step = 2 * math.pi / n_beams if abs(span / (n_beams - 1) * n_beams / (2 * math.pi) - 1) \
+        <= 1e-6 else span / (n_beams - 1)
     x0, y0, th = (float(v) for v in pose)
     ok = [math.isfinite(r) and p.range_min_m <= r < p.range_max_m for r in ranges]
     pts = [(x0 + r * math.cos(th + a), y0 + r * math.sin(th + a)) if o else None
@@ -314,3 +326,65 @@ def test_object_radius_cap_is_configurable():
         assert "perception.max_object_radius_m" in str(err)
     else:
         raise AssertionError("a cap below min_radius_m was accepted")
+
+
+def _disc_scan(angles: np.ndarray, dropout: int | None = None) -> np.ndarray:
+    """(1, R) exact ranges to a 0.4 m disc 2 m ahead; beam ``dropout`` reports no return."""
+    ranges = cast_rays(np.zeros((1, 3)), angles, np.zeros((1, 0, 2, 2)), np.zeros((1, 0), bool),
+                       np.array([[[2.0, 0.0]]]), np.array([[0.4]]), np.ones((1, 1), bool))
+    if dropout is not None:
+        ranges[0, dropout] = np.inf
+    return ranges
+
+
+@pytest.mark.parametrize("backend", _BACKENDS)
+def test_a_lidar_covering_part_of_a_turn_uses_its_real_beam_step(backend):
+    """A 180-degree lidar sees a disc as a 360-degree lidar with the same beam spacing does: one
+    circle of the same size, a dropout bridged (assuming 2 pi / R would halve the step)."""
+    full = beam_angles(LidarParams(n_beams=128))  # step 2 pi / 128
+    half = np.concatenate([full[96:] - 2 * np.pi, full[:33]])  # [-pi/2, pi/2], same step
+    np.testing.assert_allclose(beam_step(half), [2 * np.pi / 128])
+    params = PerceptionParams(n_slots=3, max_gap_beams=1)
+    for dropout in (None, 32 + 1):  # beam 1 of the disc's returns in the half scan
+        ref = detect(params, _disc_scan(full, None if dropout is None else 1), full,
+                     np.zeros((1, 3)), backend=backend)
+        got = detect(params, _disc_scan(half, dropout), half, np.zeros((1, 3)), backend=backend)
+        assert got.valid.sum() == ref.valid.sum() == 1
+        np.testing.assert_allclose(got.radius_m, ref.radius_m, atol=1e-12)
+        np.testing.assert_allclose(got.centre_xy, ref.centre_xy, atol=1e-12)
+        loop = _loop_detect(params, list(_disc_scan(half, dropout)[0]), list(half), [0, 0, 0])
+        assert len(loop) == 1
+
+
+@pytest.mark.parametrize("backend", _BACKENDS)
+def test_a_partial_scan_does_not_wrap_from_its_last_beam_to_its_first(backend):
+    """A 300-degree scan (its blind sector behind) with returns at both ends: two obstacles, not
+    one cluster across the blind sector."""
+    angles = np.linspace(-np.radians(150), np.radians(150), 101)
+    ranges = np.full((1, 101), np.inf)
+    ranges[0, :3] = ranges[0, -3:] = 1.0  # near the blind sector's edges, 1 m away
+    det = detect(PerceptionParams(n_slots=4), ranges, angles, np.zeros((1, 3)), backend=backend)
+    assert det.valid.sum() == 2
+
+
+@pytest.mark.parametrize("backend", _BACKENDS)
+def test_empty_scans_and_bad_angles_are_refused(backend):
+    params, pose = PerceptionParams(n_slots=3), np.zeros((1, 3))
+    with pytest.raises(ValueError, match="R >= 1"):
+        detect(params, np.zeros((1, 0)), np.zeros(0), pose, backend=backend)
+    angles = beam_angles(LidarParams(n_beams=8))
+    with pytest.raises(ValueError, match="finite"):
+        detect(params, np.ones((1, 8)), np.where(np.arange(8) == 3, np.nan, angles), pose,
+               backend=backend)
+    with pytest.raises(ValueError, match="counter-clockwise"):
+        detect(params, np.ones((1, 8)), angles[::-1], pose, backend=backend)
+    with pytest.raises(ValueError, match="more than one direction"):
+        detect(params, np.ones((1, 8)), np.zeros(8), pose, backend=backend)
+
+
+def test_beam_step_of_full_turns_is_exactly_two_pi_over_r():
+    for n in (4, 90, 360, 400, 1000):
+        angles = beam_angles(LidarParams(n_beams=n))
+        assert beam_step(angles)[0] == 2.0 * math.pi / n
+        assert beam_step(angles - math.pi)[0] == 2.0 * math.pi / n
+        assert beam_step((angles + 1.3) % (2 * math.pi))[0] == 2.0 * math.pi / n
