@@ -24,6 +24,7 @@ class RobotParams:
     max_wheel_speed_mps: float = 0.6  # |v_left|, |v_right| limit [m/s]
     max_wheel_accel_mps2: float = 1.0  # |dv/dt| limit of each wheel [m/s^2]
     control_period_s: float = 0.1  # T_s, one control step per lidar scan [s]
+    encoder_bits: int = 32  # width of the encoder counters, which wrap (int32, uint16: 16) [bit]
 
     def __post_init__(self) -> None:
         _check_positive(self, "radius_m", "wheel_diameter_m", "track_width_m",
@@ -31,6 +32,10 @@ class RobotParams:
         if int(self.ticks_per_rev) != self.ticks_per_rev or self.ticks_per_rev < 1:
             raise ValueError(
                 f"robot.ticks_per_rev must be a positive integer, got {self.ticks_per_rev}"
+            )
+        if not (isinstance(self.encoder_bits, int) and 8 <= self.encoder_bits <= 64):
+            raise ValueError(
+                f"robot.encoder_bits must be an integer in [8, 64], got {self.encoder_bits!r}"
             )
 
     @property
@@ -49,6 +54,10 @@ class LidarParams:
     scan_rate_hz: float = 10.0  # revolutions per second [Hz]
     range_noise_std_m: float = 0.01  # Gaussian range noise, one standard deviation [m]
     dropout_prob: float = 0.01  # probability that a beam reports no return
+    # A scan with fewer valid beams than this fraction is a fault: the runtime commands STOP.
+    # Valid: a return in [range_min, range_max) or +inf / at or beyond range_max (nothing
+    # within range, REP 117); invalid: NaN, -inf, below range_min, an angle that is not finite.
+    min_valid_fraction: float = 0.5  # [-]
 
     def __post_init__(self) -> None:
         _check_positive(self, "range_min_m", "range_max_m", "scan_rate_hz")
@@ -60,6 +69,10 @@ class LidarParams:
             raise ValueError("lidar.range_noise_std_m must be >= 0")
         if not 0.0 <= self.dropout_prob < 1.0:
             raise ValueError("lidar.dropout_prob must be in [0, 1)")
+        if not (isinstance(self.min_valid_fraction, int | float)
+                and 0.0 < self.min_valid_fraction <= 1.0):
+            raise ValueError(f"lidar.min_valid_fraction must be in (0, 1], got "
+                             f"{self.min_valid_fraction!r}")
 
 
 def _check_positive(obj: object, *names: str) -> None:
