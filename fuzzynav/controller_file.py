@@ -12,6 +12,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import reprlib
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -22,6 +23,7 @@ from fuzzynav.controllers.navigator import FuzzyNavigator
 from fuzzynav.fis import FuzzySystem, OutputVariable, Variable, evaluate, mf_kind
 from fuzzynav.params import ControllerLimits, ControllerParams, ParamCodec
 from fuzzynav.robot import LidarParams, RobotParams
+from fuzzynav.sim.perception import PerceptionParams
 
 __all__ = [
     "FORMAT",
@@ -29,7 +31,9 @@ __all__ = [
     "ControllerFile",
     "ControllerFileError",
     "NavigationParams",
+    "bounded_repr",
     "load_controller",
+    "perception_params",
     "save_controller",
 ]
 
@@ -41,6 +45,7 @@ _OLDER = {  # why a file of an older version cannot drive as it was tuned to
 }
 _POINTS_OF_KIND = {"triangle": 3, "trapezoid": 4, "left_shoulder": 2, "right_shoulder": 2}
 _TOL = 1e-9  # slack of the numerical invariant checks [m/s]
+_MAX_DEPTH = 32  # deepest nesting of objects and lists a controller file may have
 _MAY_BE_ZERO = (  # navigation fields that may be 0
     "pass_bias_m", "pass_bearing_rad", "swept_fraction", "brake_time_s", "brake_margin_m",
 )
@@ -234,16 +239,61 @@ def _jsonable(obj: Any) -> Any:
 
 
 def load_controller(path: str | Path) -> ControllerFile:
-    """Read and validate a controller file."""
+    """Read and validate a controller file.
+
+    Every failure is a one-line :class:`ControllerFileError`: a file that is not UTF-8, not
+    JSON, nested deeper than ``_MAX_DEPTH`` or holding integers too large for a float as well
+    as a field that fails validation.
+    """
     try:
-        text = Path(path).read_text()
+        raw = Path(path).read_bytes()
     except OSError as exc:
         raise ControllerFileError(f"cannot read controller file {path}: {exc}") from exc
     try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ControllerFileError(
+            f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason})") from None
+    try:
         doc = json.loads(text, parse_constant=_refuse_constant)
+    except RecursionError:
+        raise ControllerFileError(
+            f"{path}: nested deeper than {_MAX_DEPTH} levels of objects and lists") from None
     except json.JSONDecodeError as exc:
         raise ControllerFileError(f"{path}: not valid JSON: {exc}") from exc
+    except ValueError as exc:  # an integer literal beyond Python's digit limit
+        raise ControllerFileError(f"{path}: not valid JSON: {bounded_repr(str(exc))}") from None
+    _expect(_depth(doc) <= _MAX_DEPTH, "",
+            f"{path}: nested deeper than {_MAX_DEPTH} levels of objects and lists")
     return from_document(doc)
+
+
+def _depth(doc: Any) -> int:
+    """Nesting depth of a parsed document, walked without recursion."""
+    deepest, stack = 0, [(doc, 1)]
+    while stack:
+        node, level = stack.pop()
+        if isinstance(node, dict | list):
+            deepest = max(deepest, level)
+            if level > _MAX_DEPTH:
+                return level
+            children = node.values() if isinstance(node, dict) else node
+            stack.extend((child, level + 1) for child in children)
+    return deepest
+
+
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxdict, _REPR.maxlist, _REPR.maxtuple = 2, 4, 4, 4
+_REPR.maxstring, _REPR.maxother, _REPR.maxlong = 40, 40, 24
+
+
+def bounded_repr(value: Any, limit: int = 60) -> str:
+    """``repr(value)`` cut to at most ``limit`` characters, for error messages that echo input."""
+    try:
+        text = _REPR.repr(value)
+    except Exception:  # noqa: BLE001 - a repr that fails is not worth an error of its own
+        text = f"<{type(value).__name__}>"
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _refuse_constant(name: str) -> None:
@@ -287,6 +337,7 @@ def from_document(doc: Any) -> ControllerFile:
             _expect(value > 0, f"navigation.{f.name}", "must be > 0")
     perception = doc.get("perception", {})
     _expect(isinstance(perception, dict), "perception", "must be an object")
+    perception_params(lidar, perception)  # the runtime's validator, so both accept the same
     symmetric = doc.get("symmetric", True)
     _expect(isinstance(symmetric, bool), "symmetric", "must be true or false")
     provenance = doc.get("provenance", {})
@@ -314,14 +365,42 @@ def _no_unknown(obj: dict, known: set[str], where: str) -> None:
     )
 
 
+def perception_params(lidar: LidarParams, perception: dict[str, Any]) -> PerceptionParams:
+    """The perception settings of a file (its ``perception`` over the lidar's range limits).
+
+    The one validator of a file's ``perception``: loading (and so saving) a file and the
+    runtime both use it, so a file that saves is a file the runtime accepts.
+    """
+    known = {f.name for f in fields(PerceptionParams)}
+    unknown = sorted(set(perception) - known)
+    if unknown:
+        raise ControllerFileError(
+            f"perception.{unknown[0][:40]}: unknown key (allowed: "
+            f"{', '.join(sorted(known))})"
+        )
+    for key, value in perception.items():
+        _number(value, f"perception.{key}")
+    values = {"range_min_m": lidar.range_min_m, "range_max_m": lidar.range_max_m, **perception}
+    try:
+        return PerceptionParams(**values)
+    except (TypeError, ValueError) as exc:
+        raise ControllerFileError(f"perception: {exc}") from exc
+
+
 def _number(value: Any, where: str) -> float:
     _expect(
         isinstance(value, int | float) and not isinstance(value, bool),
         where,
-        f"must be a number, got {value!r}",
+        f"must be a number, got {bounded_repr(value)}",
     )
-    _expect(math.isfinite(value), where, f"must be finite, got {value!r}")
-    return float(value)
+    try:
+        x = float(value)
+    except OverflowError:
+        raise ControllerFileError(
+            f"{where}: must be a finite number, got an integer of {len(str(abs(value)))} digits"
+        ) from None
+    _expect(math.isfinite(x), where, f"must be finite, got {bounded_repr(value)}")
+    return x
 
 
 def _dataclass_from(cls: type, obj: Any, where: str) -> Any:
@@ -547,18 +626,23 @@ def check_invariants(ctrl: ControllerFile) -> None:
         "tflc.rules",
         "the forward speed (LV + RV) / 2 must not decrease with the distance to the target",
     )
+    left, right = e > 0, e < 0  # steering sense, claimed symmetry or not
+    _expect(
+        bool(np.all(out[left, :, 0] <= out[left, :, 1] + _TOL)),
+        "tflc.rules",
+        "with the target on the left the left wheel must not be faster (steering sense)",
+    )
+    _expect(
+        bool(np.all(out[right, :, 1] <= out[right, :, 0] + _TOL)),
+        "tflc.rules",
+        "with the target on the right the right wheel must not be faster (steering sense)",
+    )
     if not ctrl.symmetric:
         return
     _expect(
         bool(np.allclose(out[::-1], out[..., ::-1], atol=1e-7)),
         "tflc",
         "not mirror symmetric: TFLC(-e, d) must equal TFLC(e, d) with the wheels swapped",
-    )
-    left = e > 0
-    _expect(
-        bool(np.all(out[left, :, 0] <= out[left, :, 1] + _TOL)),
-        "tflc.rules",
-        "with the target on the left the left wheel must not be faster (steering sense)",
     )
     rng = np.random.default_rng(0)
     x = np.stack(

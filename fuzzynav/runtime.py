@@ -33,14 +33,14 @@ outside the declared counter width (``robot.encoder_bits``). ``step`` before ``r
 from __future__ import annotations
 
 import math
-import reprlib
 from collections.abc import Sequence
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from fuzzynav.controller_file import ControllerFile, ControllerFileError, load_controller
+from fuzzynav.controller_file import ControllerFile, bounded_repr, load_controller
+from fuzzynav.controller_file import perception_params as _perception_params
 from fuzzynav.controllers.navigator import MODE_NAMES, FuzzyNavigator
 from fuzzynav.controllers.waypoints import advance_waypoints
 from fuzzynav.sim.kinematics import dead_reckon, limit_wheel_speeds
@@ -77,21 +77,7 @@ class Command:
 
 def perception_params(ctrl: ControllerFile) -> PerceptionParams:
     """The perception settings of a file, its lidar's range limits included."""
-    known = {f.name for f in fields(PerceptionParams)}
-    unknown = sorted(set(ctrl.perception) - known)
-    if unknown:
-        raise ControllerFileError(
-            f"perception.{unknown[0]}: unknown key (allowed: {', '.join(sorted(known))})"
-        )
-    values = {
-        "range_min_m": ctrl.lidar.range_min_m,
-        "range_max_m": ctrl.lidar.range_max_m,
-        **ctrl.perception,
-    }
-    try:
-        return PerceptionParams(**values)
-    except (TypeError, ValueError) as exc:
-        raise ControllerFileError(f"perception: {exc}") from exc
+    return _perception_params(ctrl.lidar, ctrl.perception)
 
 
 class Controller:
@@ -118,7 +104,8 @@ class Controller:
         p = _floats(pose, "pose")
         w = _floats(waypoints, "waypoints")
         if p.shape != (3,):
-            raise ValueError(f"pose must be three finite numbers (x, y, theta), got {_short(pose)}")
+            raise ValueError(
+                f"pose must be three finite numbers (x, y, theta), got {bounded_repr(pose)}")
         if w.ndim != 2 or w.shape[1] != 2 or len(w) == 0:
             raise ValueError("waypoints must be a non-empty list of finite (x, y) pairs")
         self._pose = p[None].copy()
@@ -260,7 +247,7 @@ class Controller:
         if pose is not None:
             p = _floats(pose, "pose")
             if p.shape != (3,):
-                raise ValueError(f"pose must be three finite numbers, got {_short(pose)}")
+                raise ValueError(f"pose must be three finite numbers, got {bounded_repr(pose)}")
             self._pose = p[None].copy()
             if dt is not None:
                 d = self._pose[0, :2] - previous[0, :2]
@@ -300,42 +287,31 @@ class Controller:
         except TypeError:
             values = []
         if len(values) != 2:
-            raise ValueError(f"ticks must be two counts (left, right), got {_short(ticks)}")
+            raise ValueError(f"ticks must be two counts (left, right), got {bounded_repr(ticks)}")
         out = []
         for v in values:
             if isinstance(v, bool | str | bytes) or not isinstance(v, int | float | np.number):
-                raise ValueError(f"ticks must be two integer counts, got {_short(ticks)}")
+                raise ValueError(f"ticks must be two integer counts, got {bounded_repr(ticks)}")
             if isinstance(v, float | np.floating):
                 if not (math.isfinite(v) and float(v).is_integer()):
-                    raise ValueError(f"ticks must be two integer counts, got {_short(ticks)}")
+                    raise ValueError(f"ticks must be two integer counts, got {bounded_repr(ticks)}")
                 v = int(v)
             v = int(v)
             if not low <= v <= high:
                 raise ValueError(f"ticks must fit the {bits}-bit counters (robot.encoder_bits) "
-                                 f"in [{low}, {high}], got {_short(ticks)}")
+                                 f"in [{low}, {high}], got {bounded_repr(ticks)}")
             out.append(v)
         return out[0], out[1]
-
-
-_REPR = reprlib.Repr()
-_REPR.maxlevel, _REPR.maxlist, _REPR.maxtuple, _REPR.maxarray = 2, 4, 4, 4
-_REPR.maxstring, _REPR.maxother, _REPR.maxlong = 40, 40, 40
-
-
-def _short(value: object, limit: int = 60) -> str:
-    """A repr of ``value`` bounded in length (echoing a huge argument would flood the log)."""
-    text = _REPR.repr(value)
-    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _scalar(value: object, name: str) -> float:
     """A finite float, or ValueError naming ``name``."""
     if isinstance(value, bool | str | bytes):
-        raise ValueError(f"{name} must be a finite number, got {_short(value)}")
+        raise ValueError(f"{name} must be a finite number, got {bounded_repr(value)}")
     try:
         x = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError, OverflowError):
-        raise ValueError(f"{name} must be a finite number, got {_short(value)}") from None
+        raise ValueError(f"{name} must be a finite number, got {bounded_repr(value)}") from None
     if not math.isfinite(x):
         raise ValueError(f"{name} must be a finite number, got {x}")
     return x
@@ -344,11 +320,11 @@ def _scalar(value: object, name: str) -> float:
 def _floats(value: object, name: str, finite: bool = True) -> np.ndarray:
     """A float array of ``value`` (finite unless told), or ValueError naming ``name``."""
     if isinstance(value, str | bytes):
-        raise ValueError(f"{name} must be numbers, got {_short(value)}")
+        raise ValueError(f"{name} must be numbers, got {bounded_repr(value)}")
     try:
         a = np.asarray(value, dtype=float)
     except (TypeError, ValueError, OverflowError):
-        raise ValueError(f"{name} must be numbers, got {_short(value)}") from None
+        raise ValueError(f"{name} must be numbers, got {bounded_repr(value)}") from None
     if finite and not np.all(np.isfinite(a)):
-        raise ValueError(f"{name} must be finite numbers, got {_short(value)}")
+        raise ValueError(f"{name} must be finite numbers, got {bounded_repr(value)}")
     return a

@@ -156,3 +156,79 @@ def test_asymmetric_file_loads_when_it_does_not_claim_symmetry(baseline_doc):
 
     ctrl = from_document(_broken(baseline_doc, edit))
     assert not ctrl.symmetric
+
+
+def _write_text(tmp_path, text: str | bytes):
+    path = tmp_path / "c.json"
+    path.write_bytes(text if isinstance(text, bytes) else text.encode())
+    return path
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        ("[" * 100_000 + "]" * 100_000, "nested deeper than 32 levels"),
+        ('{"a": ' * 40 + "1" + "}" * 40, "nested deeper than 32 levels"),
+        (b'{"format": "fuzzynav-controller", "\xff\xfe": 1}', "not UTF-8 text"),
+        ("1" * 5000, "not valid JSON"),  # beyond Python's digit limit for int()
+    ],
+    ids=["100k-deep", "40-deep", "bad-utf8", "5000-digits"],
+)
+def test_hostile_files_are_one_line_errors(tmp_path, content, message):
+    with pytest.raises(ControllerFileError, match=message) as err:
+        load_controller(_write_text(tmp_path, content))
+    assert "\n" not in str(err.value) and len(str(err.value)) < 300
+
+
+def test_a_400_digit_integer_is_refused_naming_the_field(tmp_path, baseline_doc):
+    text = json.dumps(baseline_doc).replace('"gamma_m": 0.2', '"gamma_m": ' + "9" * 400, 1)
+    with pytest.raises(ControllerFileError, match=r"navigation.gamma_m: .*400 digits") as err:
+        load_controller(_write_text(tmp_path, text))
+    assert len(str(err.value)) < 200
+
+
+def test_echoed_values_are_bounded(baseline_doc):
+    doc = _broken(baseline_doc, lambda d: d["navigation"].update(gamma_m="x" * 10_000))
+    with pytest.raises(ControllerFileError, match="navigation.gamma_m") as err:
+        from_document(doc)
+    assert len(str(err.value)) < 200
+
+
+def test_an_asymmetric_file_still_gets_the_steering_sense_check(baseline_doc):
+    """``"symmetric": false`` skips the mirror checks, not the steering sense: a TFLC that turns
+    away from the target is refused either way."""
+
+    def edit(d):
+        d["symmetric"] = False
+        for rule in d["tflc"]["rules"]:
+            rule["then"]["LV"], rule["then"]["RV"] = rule["then"]["RV"], rule["then"]["LV"]
+
+    with pytest.raises(ControllerFileError, match="steering sense"):
+        from_document(_broken(baseline_doc, edit))
+
+
+@pytest.mark.parametrize(
+    ("perception", "field"),
+    [
+        ({"bogus_key": 1}, "perception.bogus_key"),
+        ({"n_slots": 0}, "perception.n_slots"),
+        ({"gate_m": "wide"}, "perception.gate_m"),
+        ({"gate_m": 10**400}, "perception.gate_m"),
+    ],
+)
+def test_saving_refuses_perception_the_runtime_refuses(tmp_path, perception, field):
+    """One validator for both: what save_controller writes, the runtime loads."""
+    ctrl = ControllerFile.from_params(paper_baseline(), ControllerLimits(), perception=perception)
+    with pytest.raises(ControllerFileError, match=field):
+        save_controller(tmp_path / "c.json", ctrl)
+    assert not (tmp_path / "c.json").exists()
+
+
+def test_saved_perception_loads_in_the_runtime(tmp_path):
+    from fuzzynav.runtime import Controller
+
+    ctrl = ControllerFile.from_params(paper_baseline(), ControllerLimits(),
+                                      perception={"n_slots": 4, "gate_m": 0.7})
+    save_controller(tmp_path / "c.json", ctrl)
+    runtime = Controller.load(tmp_path / "c.json")
+    assert runtime.perception.n_slots == 4 and runtime.perception.gate_m == 0.7
