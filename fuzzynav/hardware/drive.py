@@ -8,7 +8,13 @@ stopped
 - when no scan has arrived for ``watchdog_s`` (real time): :class:`WatchdogTimeout`;
 - when either serial link fails: :class:`~fuzzynav.hardware.lidar.LidarError`,
   :class:`~fuzzynav.hardware.motors.MotorBoardError`;
-- on any exception, in the controller or elsewhere, and on Ctrl-C (``KeyboardInterrupt``);
+- on any exception, in the controller or elsewhere, on Ctrl-C (SIGINT: ``KeyboardInterrupt``),
+  SIGTERM and SIGHUP (``SystemExit``): :func:`drive` installs these handlers itself while it runs
+  (in the main thread), so a drive started with SIGINT ignored, as a background job is, still
+  stops on it; a SIGHUP that the parent ignores (``nohup``) stays ignored;
+- on a controller fault (a scan that blinds the robot, encoder counts that lose it:
+  ``Command.fault``): the command is STOP while it lasts, each step logs the fault, and
+  a fault lasting ``fault_timeout_s`` ends the drive (:class:`DriveFault`);
 - on arrival, and at the optional time limit;
 
 always from a ``finally``, so no exit path leaves the wheels turning; the motor board's own
@@ -18,9 +24,11 @@ its reason, is one JSON line in the log (:class:`DriveLog`; :func:`read_drive_lo
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import queue
+import signal
 import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -36,12 +44,14 @@ from fuzzynav.hardware.motors import MotorBoardError
 __all__ = [
     "DriveConfig",
     "DriveError",
+    "DriveFault",
     "DriveLog",
     "DriveResult",
     "WatchdogTimeout",
     "drive",
     "read_drive_log",
     "scan_summary",
+    "stop_signals",
 ]
 
 LOG_FORMAT = "fuzzynav-drive-log/1"
@@ -54,6 +64,10 @@ class DriveError(Exception):
 
 class WatchdogTimeout(DriveError):
     """No lidar scan arrived in time."""
+
+
+class DriveFault(DriveError):
+    """The controller reported a fault (``Command.fault``) for longer than the config allows."""
 
 
 class ScanStream(Protocol):
@@ -80,14 +94,22 @@ class DriveConfig:
     startup_timeout_s: float = 5.0  # wait this long for the first scan (motor spin-up) [s]
     board_watchdog_s: float = 0.3  # the motor board's own watchdog, set at start [s]
     max_time_s: float | None = None  # stop after this long on the scan clock [s]; None: never
+    fault_timeout_s: float = 2.0  # end the drive when a fault lasts this long [s, scan clock]
     warm_up: bool = True  # one dry step on an empty scan before the wheels may move
 
     def __post_init__(self) -> None:
-        for name in ("watchdog_s", "startup_timeout_s", "board_watchdog_s"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"drive.{name} must be > 0, got {getattr(self, name)}")
-        if self.max_time_s is not None and not self.max_time_s > 0:
-            raise ValueError(f"drive.max_time_s must be > 0 or None, got {self.max_time_s}")
+        for name in ("watchdog_s", "startup_timeout_s", "board_watchdog_s", "fault_timeout_s"):
+            if not _finite_positive(getattr(self, name)):
+                raise ValueError(f"drive.{name} must be a finite number > 0, got "
+                                 f"{getattr(self, name)!r}")
+        if self.max_time_s is not None and not _finite_positive(self.max_time_s):
+            raise ValueError(f"drive.max_time_s must be a finite number > 0 or None, got "
+                             f"{self.max_time_s!r}")
+
+
+def _finite_positive(value: Any) -> bool:
+    return (isinstance(value, int | float) and not isinstance(value, bool)
+            and math.isfinite(value) and value > 0)
 
 
 @dataclass(frozen=True)
@@ -129,11 +151,12 @@ class DriveLog:
       arrival to command sent), ``skipped_scans`` (older scans dropped because the loop fell
       behind), ``scan`` (:func:`scan_summary`), ``ticks`` (left, right since the start),
       ``pose`` (the controller's estimate, or null), ``mode``, ``arrived``, the commanded
-      ``v_left``, ``v_right``, ``v`` [m/s], ``omega`` [rad/s], and ``applied`` (what the board
-      accepted after its clamp) [m/s].
+      ``v_left``, ``v_right``, ``v`` [m/s], ``omega`` [rad/s], ``applied`` (what the board
+      accepted after its clamp) [m/s], ``fault`` (why the command is STOP, or null) and, for
+      emulated hardware, ``true_pose`` [m, m, rad].
     - ``stop`` (last): ``reason`` (arrived, time_limit, watchdog, lidar_error, motor_error,
-      exception, interrupted, terminated), ``error``, ``stop_error`` (if even STOP failed),
-      ``steps``, ``t``, ``pose``.
+      fault, exception, interrupted, terminated), ``error``, ``stop_error`` (if even STOP
+      failed), ``steps``, ``t``, ``pose``.
     """
 
     def __init__(self, path: str | Path) -> None:
@@ -256,6 +279,8 @@ class _ScanReader:
 def _stop_reason(err: BaseException) -> str:
     if isinstance(err, WatchdogTimeout):
         return "watchdog"
+    if isinstance(err, DriveFault):
+        return "fault"
     if isinstance(err, LidarError):
         return "lidar_error"
     if isinstance(err, MotorBoardError):
@@ -295,6 +320,35 @@ def _warm_up(controller: Any, start_pose: Sequence[float], route: list[tuple[flo
     controller.step(np.full(n_beams, np.inf), 0.0, angles=angles, ticks=(0, 0))
 
 
+def _raise_exit(signum: int, frame: Any) -> None:
+    raise SystemExit(128 + signum)
+
+
+@contextlib.contextmanager
+def stop_signals() -> Iterator[None]:
+    """SIGINT raises KeyboardInterrupt, SIGTERM and SIGHUP SystemExit(128 + signum), while the
+    drive runs; the previous handlers afterwards. Only the main thread can set handlers.
+
+    Python installs its SIGINT handler only if SIGINT was not ignored at start-up (a
+    background job of a non-interactive shell ignores it); a robot must stop on Ctrl-C however
+    its drive was started, so SIGINT is set whatever it was. A SIGHUP the parent chose to ignore
+    (``nohup``: keep driving when the terminal goes) stays ignored.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    wanted: dict[int, Any] = {signal.SIGINT: signal.default_int_handler,
+                              signal.SIGTERM: _raise_exit}
+    if signal.getsignal(signal.SIGHUP) is not signal.SIG_IGN:
+        wanted[signal.SIGHUP] = _raise_exit
+    previous = {signum: signal.signal(signum, handler) for signum, handler in wanted.items()}
+    try:
+        yield
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler if handler is not None else signal.SIG_DFL)
+
+
 def _stop_motors(motors: MotorLink) -> str | None:
     """Stop the wheels, trying twice; the error text if both attempts failed."""
     error = None
@@ -312,7 +366,10 @@ def drive(controller: Any, lidar: ScanStream, motors: MotorLink,
           start_pose: tuple[float, float, float] = (0.0, 0.0, 0.0),
           config: DriveConfig | None = None, log: DriveLog | None = None,
           clock: Callable[[], float] = time.monotonic,
-          meta: dict[str, Any] | None = None) -> DriveResult:
+          meta: dict[str, Any] | None = None,
+          notify: Callable[[str], None] | None = None,
+          true_pose: Callable[[], Sequence[float]] | None = None,
+          on_step: Callable[[dict[str, Any]], None] | None = None) -> DriveResult:
     """Drive ``waypoints`` (the last is the goal) until arrival; stop the motors on every exit.
 
     Args:
@@ -324,20 +381,35 @@ def drive(controller: Any, lidar: ScanStream, motors: MotorLink,
         start_pose: x [m], y [m], theta [rad] at the start.
         clock: the scans' time base, for the time limit and the log [s].
         meta: extra fields for the log's start record (the controller file, the ports).
+        notify: called with one line when a controller fault begins and when it clears.
+        true_pose: the robot's true pose (emulated hardware), logged with each step.
+        on_step: called with each step's log record (progress lines, other log writers).
 
     Returns:
         The :class:`DriveResult` of an arrival or a time limit.
 
     Raises:
-        WatchdogTimeout, LidarError, MotorBoardError, KeyboardInterrupt, or whatever the
-        controller raised; always after the motors were told to stop.
+        WatchdogTimeout, DriveFault, LidarError, MotorBoardError, KeyboardInterrupt,
+        SystemExit (SIGTERM, SIGHUP), or whatever the controller raised; always after the
+        motors were told to stop.
     """
-    config = config or DriveConfig()
+    with stop_signals():
+        return _drive(controller, lidar, motors, waypoints, start_pose, config or DriveConfig(),
+                      log, clock, meta, notify, true_pose, on_step)
+
+
+def _drive(controller: Any, lidar: ScanStream, motors: MotorLink,
+           waypoints: Sequence[tuple[float, float]], start_pose: tuple[float, float, float],
+           config: DriveConfig, log: DriveLog | None, clock: Callable[[], float],
+           meta: dict[str, Any] | None, notify: Callable[[str], None] | None,
+           true_pose: Callable[[], Sequence[float]] | None,
+           on_step: Callable[[dict[str, Any]], None] | None) -> DriveResult:
     route = [(float(x), float(y)) for x, y in waypoints]
     if not route:
         raise ValueError("drive needs at least the goal")
     reader = _ScanReader(lidar)
     steps, t_first, t_last, cmd = 0, None, None, None
+    fault_since: float | None = None  # scan time the current fault began [s]
     reason, error_text = "exception", None
     log_meta: dict[str, Any] = {"format": LOG_FORMAT, "event": "start",
                                 "wall_time": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
@@ -372,6 +444,17 @@ def drive(controller: Any, lidar: ScanStream, motors: MotorLink,
             v_left, v_right = float(cmd.v_left), float(cmd.v_right)
             if not (math.isfinite(v_left) and math.isfinite(v_right)):
                 raise DriveError(f"the controller commanded non-finite speeds {v_left}, {v_right}")
+            fault = getattr(cmd, "fault", None)
+            if fault is not None:
+                v_left = v_right = 0.0
+                if fault_since is None:
+                    fault_since = scan.t
+                    if notify is not None:
+                        notify(f"fault, the robot is stopped: {fault}")
+            elif fault_since is not None:
+                fault_since = None
+                if notify is not None:
+                    notify("fault cleared, driving again")
             if arrived:
                 motors.stop()
                 applied: tuple[float, float] = (0.0, 0.0)
@@ -379,17 +462,25 @@ def drive(controller: Any, lidar: ScanStream, motors: MotorLink,
                 applied = motors.set_speeds(v_left, v_right)
             t_first = scan.t if t_first is None else t_first
             t_last = scan.t
-            if log is not None:
-                log.write({"event": "step", "step": steps, "t": scan.t,
-                           "latency_ms": 1000.0 * (time.monotonic() - last_scan_real),
-                           "skipped_scans": skipped, "scan": scan_summary(scan),
-                           "ticks": list(ticks), "pose": _controller_pose(controller, cmd),
-                           "mode": str(cmd.mode), "arrived": arrived,
-                           "v_left": v_left, "v_right": v_right,
-                           "v": _finite_or_none(float(cmd.v)),
-                           "omega": _finite_or_none(float(cmd.omega)),
-                           "applied": list(applied)})
+            if log is not None or on_step is not None:
+                record = {"event": "step", "step": steps, "t": scan.t,
+                          "latency_ms": 1000.0 * (time.monotonic() - last_scan_real),
+                          "skipped_scans": skipped, "scan": scan_summary(scan),
+                          "ticks": list(ticks), "pose": _controller_pose(controller, cmd),
+                          "mode": str(cmd.mode), "arrived": arrived,
+                          "v_left": v_left, "v_right": v_right,
+                          "v": _finite_or_none(float(cmd.v)),
+                          "omega": _finite_or_none(float(cmd.omega)),
+                          "applied": list(applied), "fault": fault}
+                if true_pose is not None:
+                    record["true_pose"] = [float(v) for v in true_pose()]
+                if log is not None:
+                    log.write(record)
+                if on_step is not None:
+                    on_step(record)
             steps += 1
+            if fault_since is not None and scan.t - fault_since >= config.fault_timeout_s:
+                raise DriveFault(f"a fault lasted {scan.t - fault_since:.1f} s: {fault}")
             if arrived:
                 reason = "arrived"
                 break

@@ -12,9 +12,12 @@ open it with pyserial exactly as they would open ``/dev/ttyUSB0``.
   whose encoders it reports, with the board's own watchdog.
 - :func:`world_scan_source` is the simulator's lidar over a simulated world, as a scan source.
 - :class:`EmulatorClock` is their shared simulated time; it may run faster than real time.
+- :class:`EmulatedRig` is the three together over one episode of a simulated world (what
+  ``fuzzynav drive --emulate SCENARIO`` and the hardware tests drive).
 
 Faults for the tests: :meth:`RPLidarA2Emulator.silence` (the lidar stops talking) and
-``close_port()`` on either device (the device disappears, as when its cable is pulled).
+``close_port()`` on either device (the device disappears, as when its cable is pulled; the
+motor board, like a real one, keeps running its own watchdog and stops the wheels).
 ``close()`` stops the thread and frees the pty; both emulators are context managers.
 """
 
@@ -52,6 +55,7 @@ from fuzzynav.sim.obstacles import obstacle_state
 from fuzzynav.sim.world import World, take_episodes
 
 __all__ = [
+    "EmulatedRig",
     "EmulatorClock",
     "MotorBoardEmulator",
     "RPLidarA2Emulator",
@@ -287,8 +291,7 @@ class _PtyDevice:
                         data = b""
                     if data:
                         self._on_bytes(data)
-                if self.port_open and not self._close_port_request.is_set():
-                    self._on_tick()
+                self._on_tick()  # the device runs on whether or not its port is open
         except BaseException as err:  # noqa: BLE001 - kept for the tests to inspect
             self.error = err
 
@@ -493,7 +496,8 @@ class RPLidarA2Emulator(_PtyDevice):
         return _Revolution(start_s, self._n_packets)
 
     def _on_tick(self) -> None:
-        if not self.scanning or self.motor_pwm <= 0 or self.silent:
+        if (not self.scanning or self.motor_pwm <= 0 or self.silent or not self.port_open
+                or self._close_port_request.is_set()):
             return
         now = self.clock()
         period = self._period()
@@ -639,6 +643,7 @@ class MotorBoardEmulator(_PtyDevice):
         self._send(frame)
 
     def _on_tick(self) -> None:
+        """The board's own watchdog; it runs with the port closed too, as on a real board."""
         if any(self.robot.command) and self.clock() - self._last_spd_s > self.watchdog_s:
             self.robot.set_wheel_speeds(0.0, 0.0)
             self.flags |= FLAG_WATCHDOG | FLAG_STOPPED
@@ -647,3 +652,52 @@ class MotorBoardEmulator(_PtyDevice):
 
 def _to_int32(value: int) -> int:
     return (value + (1 << 31)) % _INT32 - (1 << 31)
+
+
+# -- a whole rig ---------------------------------------------------------------------------------
+
+
+@dataclass
+class EmulatedRig:
+    """A simulated robot in one episode of a world, with its emulated lidar and motor board on
+    pseudo-terminals, sharing one clock. Start with :meth:`start`; :meth:`close` frees it all."""
+
+    clock: EmulatorClock
+    robot: SimulatedRobot
+    lidar: RPLidarA2Emulator
+    board: MotorBoardEmulator
+    world: World
+
+    @staticmethod
+    def build(world: World, *, scale: float = 1.0, robot_params: RobotParams | None = None,
+              lidar_params: LidarParams | None = None, rng: np.random.Generator | None = None,
+              episode: int = 0, **board_kwargs) -> EmulatedRig:
+        """A rig over episode ``episode`` of ``world`` (its start pose), not yet started.
+
+        ``scale``: simulated seconds per real second; ``rng``: lidar noise and dropouts (None:
+        exact ranges); ``board_kwargs`` go to :class:`MotorBoardEmulator`.
+        """
+        lidar_params = lidar_params or LidarParams()
+        clock = EmulatorClock(scale)
+        robot = SimulatedRobot(robot_params or RobotParams(),
+                               tuple(float(v) for v in world.start_pose[episode]), clock)
+        source = world_scan_source(world, robot, lidar_params, rng, episode)
+        lidar = RPLidarA2Emulator(source, clock, scan_rate_hz=lidar_params.scan_rate_hz)
+        board = MotorBoardEmulator(robot, clock, **board_kwargs)
+        return EmulatedRig(clock, robot, lidar, board, world)
+
+    def start(self) -> EmulatedRig:
+        self.lidar.start()
+        self.board.start()
+        return self
+
+    def close(self) -> None:
+        """Stop both device threads and free the ptys (idempotent)."""
+        self.lidar.close()
+        self.board.close()
+
+    def __enter__(self) -> EmulatedRig:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

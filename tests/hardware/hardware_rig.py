@@ -7,13 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fuzzynav.hardware.emulators import (
-    EmulatorClock,
-    MotorBoardEmulator,
-    RPLidarA2Emulator,
-    SimulatedRobot,
-    world_scan_source,
-)
+from fuzzynav.hardware.emulators import EmulatedRig
 from fuzzynav.robot import LidarParams, RobotParams
 from fuzzynav.sim.world import Obstacles, World, rectangles_to_segments
 
@@ -40,6 +34,7 @@ class Command:
     omega: float
     mode: str
     arrived: bool
+    fault: str | None = None
 
 
 @dataclass
@@ -88,29 +83,15 @@ class GoToGoal:
         return Command(v - half, v + half, v, omega, "TFLC", False)
 
 
-@dataclass
-class Rig:
-    """A simulated robot with its emulated lidar and motor board, sharing one clock."""
-
-    clock: EmulatorClock
-    robot: SimulatedRobot
-    lidar: RPLidarA2Emulator
-    board: MotorBoardEmulator
-    world: World
+Rig = EmulatedRig
 
 
 def make_rig(world: World | None = None, *, scale: float = TIME_SCALE,
              lidar_params: LidarParams = TEST_LIDAR, robot_params: RobotParams | None = None,
              rng: np.random.Generator | None = None, **board_kwargs) -> Rig:
     world = world if world is not None else room_world()
-    clock = EmulatorClock(scale)
-    robot = SimulatedRobot(robot_params or RobotParams(), tuple(world.start_pose[0]), clock)
-    source = world_scan_source(world, robot, lidar_params, rng)
-    lidar = RPLidarA2Emulator(source, clock, scan_rate_hz=lidar_params.scan_rate_hz)
-    board = MotorBoardEmulator(robot, clock, **board_kwargs)
-    lidar.start()
-    board.start()
-    return Rig(clock, robot, lidar, board, world)
+    return EmulatedRig.build(world, scale=scale, robot_params=robot_params,
+                             lidar_params=lidar_params, rng=rng, **board_kwargs).start()
 
 
 def close_rig(rig: Rig) -> None:

@@ -3,13 +3,15 @@ way the motors must be stopped (silent lidar, closed ports, a controller excepti
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import os
 import signal
 import sys
 import threading
 import time
 import types
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 
 import numpy as np
 import pytest
@@ -18,6 +20,7 @@ from hardware_rig import GoToGoal, Rig
 from fuzzynav.cli import main
 from fuzzynav.hardware.drive import (
     DriveConfig,
+    DriveFault,
     DriveLog,
     WatchdogTimeout,
     drive,
@@ -157,15 +160,109 @@ def test_controller_exception_stops_the_motors(rig: Rig, tmp_path) -> None:
     assert stop["reason"] == "exception" and "controller failure" in stop["error"]
 
 
-def test_keyboard_interrupt_stops_the_motors(rig: Rig, tmp_path) -> None:
+@contextmanager
+def sigint_ignored():
+    """SIGINT ignored, as in a process started in the background (``cmd &``, nohup): Python
+    then installs no KeyboardInterrupt handler. The drive must install its own."""
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+@pytest.mark.parametrize("started_with", ["python_default", "sigint_ignored"])
+def test_keyboard_interrupt_stops_the_motors(rig: Rig, tmp_path, started_with) -> None:
     assert threading.current_thread() is threading.main_thread()
     log_path = tmp_path / "drive.jsonl"
-    with after(0.6, lambda: os.kill(os.getpid(), signal.SIGINT)) as fired, \
-            pytest.raises(KeyboardInterrupt):
-        _drive(rig, GoToGoal(robot=rig.robot.params), log_path, goal=(2.5, 0.0),
-               board_watchdog_s=5.0)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)  # whatever pytest's was
+    try:
+        with sigint_ignored() if started_with == "sigint_ignored" else nullcontext():
+            with after(0.6, lambda: os.kill(os.getpid(), signal.SIGINT)) as fired, \
+                    pytest.raises(KeyboardInterrupt):
+                _drive(rig, GoToGoal(robot=rig.robot.params), log_path, goal=(2.5, 0.0),
+                       board_watchdog_s=5.0)
+            after_drive = signal.getsignal(signal.SIGINT)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     _moving_then_stopped(rig, fired[0], STOP_MARGIN_S, reason="STOP")
     assert read_drive_log(log_path)[-1]["reason"] == "interrupted"
+    if started_with == "sigint_ignored":  # the drive's handler is gone with the drive
+        assert after_drive is signal.SIG_IGN
+
+
+class Blinding(GoToGoal):
+    """The go-to-goal double whose command carries the runtime's ``fault`` for steps in
+    ``[fault_from, fault_to)``."""
+
+    fault_from: int = 5
+    fault_to: int = 10**9
+
+    def step(self, *args, **kwargs):
+        cmd = super().step(*args, **kwargs)
+        faulty = self.fault_from <= self.steps - 1 < self.fault_to
+        return dataclasses.replace(cmd, fault="scan: 0 of 90 beams valid" if faulty else None,
+                                   mode="STOP" if faulty else cmd.mode)
+
+
+def test_a_passing_fault_stops_the_wheels_and_is_logged(rig: Rig, tmp_path) -> None:
+    log_path = tmp_path / "drive.jsonl"
+    controller = Blinding(robot=rig.robot.params, speed_mps=0.3)
+    controller.fault_from, controller.fault_to = 6, 9
+    lines: list[str] = []
+    with devices(rig) as (lidar, motors), DriveLog(log_path) as log:
+        result = drive(controller, lidar, motors, [(1.0, 0.0)], log=log, clock=rig.clock,
+                       notify=lines.append)
+    assert result.reason == "arrived"
+    steps = [r for r in read_drive_log(log_path) if r["event"] == "step"]
+    faulty = [s for s in steps if s["fault"]]
+    assert [s["step"] for s in faulty] == [6, 7, 8]
+    assert all(s["applied"] == [0.0, 0.0] and s["v_left"] == 0.0 for s in faulty)
+    assert steps[5]["applied"] != [0.0, 0.0] and steps[9]["fault"] is None
+    assert lines == ["fault, the robot is stopped: scan: 0 of 90 beams valid",
+                     "fault cleared, driving again"]
+
+
+def test_a_lasting_fault_ends_the_drive(rig: Rig, tmp_path) -> None:
+    log_path = tmp_path / "drive.jsonl"
+    with pytest.raises(DriveFault, match="scan: 0 of 90"):
+        _drive(rig, Blinding(robot=rig.robot.params, speed_mps=0.3), log_path, goal=(2.5, 0.0),
+               fault_timeout_s=1.0)
+    records = read_drive_log(log_path)
+    assert records[-1]["reason"] == "fault"
+    faulty = [r for r in records if r["event"] == "step" and r["fault"]]
+    assert faulty[-1]["t"] - faulty[0]["t"] >= 1.0
+    assert rig.robot.command == (0.0, 0.0)
+
+
+@pytest.mark.parametrize("value", ["0", "nan", "-1", "inf", "x"])
+@pytest.mark.parametrize("option", ["--watchdog", "--board-watchdog", "--max-time",
+                                    "--time-scale"])
+def test_cli_drive_refuses_bad_durations(option, value, capsys) -> None:
+    with pytest.raises(SystemExit) as exit_:
+        main(["drive", "c.json", "--lidar", "/dev/null", "--motors", "/dev/null",
+              "--goal", "1,1", option, value])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert err.splitlines()[-1].startswith(f"fuzzynav drive: error: argument {option}")
+
+
+@pytest.mark.parametrize(("option", "value"), [("--lidar-yaw", "nan"), ("--lidar-yaw", "inf"),
+                                               ("--start", "0,nan,0"), ("--goal", "inf,0")])
+def test_cli_drive_refuses_non_finite_geometry(option, value, capsys) -> None:
+    args = ["drive", "c.json", "--lidar", "/dev/null", "--motors", "/dev/null", "--goal", "1,1"]
+    with pytest.raises(SystemExit) as exit_:
+        main([*args, option, value])
+    assert exit_.value.code == 2 and option in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("field", ["watchdog_s", "board_watchdog_s", "max_time_s",
+                                   "fault_timeout_s", "startup_timeout_s"])
+@pytest.mark.parametrize("value", [0.0, -1.0, math.nan, math.inf])
+def test_drive_config_refuses_durations_that_are_not_finite_and_positive(field, value) -> None:
+    with pytest.raises(ValueError, match=f"drive.{field}"):
+        DriveConfig(**{field: value})
 
 
 def test_motor_link_failure_is_reported(rig: Rig, tmp_path) -> None:

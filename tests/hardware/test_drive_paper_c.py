@@ -113,11 +113,14 @@ def test_signal_to_the_drive_process_stops_the_motors(baseline_json, tmp_path, s
     rig = make_rig(room_world(goal=(2.5, 0.0)), scale=2.0)
     log_path = tmp_path / "drive.jsonl"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    # Started with SIGINT ignored, as a background job is, whatever the suite was started with:
+    # the drive installs its own handlers.
     proc = subprocess.Popen(
         [sys.executable, "-m", "fuzzynav.cli", "drive", str(baseline_json),
          "--lidar", rig.lidar.port, "--motors", rig.board.port, "--goal", "2.5,0",
          "--log", str(log_path), "--time-scale", "2", "--board-watchdog", "5"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
     try:
         deadline = time.monotonic() + 30.0
         while not any(c[0] == "SPD" and c[1:] != ["0", "0"] for c in rig.board.commands):
@@ -141,3 +144,37 @@ def test_signal_to_the_drive_process_stops_the_motors(baseline_json, tmp_path, s
     assert command == (0.0, 0.0)
     expected = "interrupted" if signum == signal.SIGINT else "terminated"
     assert read_drive_log(log_path)[-1]["reason"] == expected
+
+
+def test_drive_emulate_paper_c_reaches_the_goal(baseline_json, tmp_path, capsys) -> None:
+    """``fuzzynav drive --emulate paper_c``: the drive loop, the rplidar client and the motor
+    protocol against emulated devices on ptys, with the scenario's route and start."""
+    log_path = tmp_path / "emulated.jsonl"
+    code = main(["drive", str(baseline_json), "--emulate", "paper_c", "--time-scale",
+                 str(TIME_SCALE), "--board-watchdog", str(BOARD_WATCHDOG_S), "--max-time", "120",
+                 "--log", str(log_path)])
+    records = read_drive_log(log_path)
+    assert code == 0, records[-1]
+    out, err = capsys.readouterr()
+    assert "arrived after" in out and "emulating paper_c" in err and "step 0:" in err
+    start, steps = records[0], [r for r in records if r["event"] == "step"]
+    assert start["emulated"] == {"scenario": "paper_c", "seed": 0}
+    assert start["lidar_port"].startswith("/dev/pts/")
+    world = get_scenario("paper_c")(1, 0)
+    goal = world.waypoints[0, int(world.n_waypoints[0]) - 1]
+    assert start["waypoints"][-1] == pytest.approx(goal.tolist())
+    assert start["start_pose"] == pytest.approx(world.start_pose[0].tolist())
+    x, y, _ = steps[-1]["true_pose"]  # the emulated robot itself, not its estimate
+    ctrl = Controller.load(baseline_json)
+    assert np.hypot(x - goal[0], y - goal[1]) < ctrl.file.navigation.goal_tolerance_m + 0.15
+    assert "OAFLC" in {s["mode"] for s in steps}
+
+
+@pytest.mark.parametrize(("extra", "message"), [
+    (["--emulate", "no_such_scenario"], "unknown scenario"),
+    (["--emulate", "paper_c", "--lidar", "/dev/null"], "leave out --lidar"),
+    ([], "--emulate SCENARIO"),
+])
+def test_drive_emulate_bad_arguments(baseline_json, capsys, extra, message) -> None:
+    assert main(["drive", str(baseline_json), *extra]) == 2
+    assert message in capsys.readouterr().err

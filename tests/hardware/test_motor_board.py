@@ -149,6 +149,23 @@ def test_closed_port_is_a_link_error(board) -> None:
         host.read_ticks()
 
 
+def test_board_with_its_port_closed_still_stops_the_wheels(board) -> None:
+    """A pulled cable leaves the board powered: its own watchdog stops the wheels, as a real
+    board's does (the emulated board used to stop running it with its port)."""
+    emu, host = board
+    host.set_watchdog(0.2)
+    host.set_speeds(0.3, 0.3)
+    assert emu.robot.command == (0.3, 0.3)
+    t0 = time.monotonic()
+    emu.close_port()
+    deadline = t0 + 3.0
+    while emu.robot.command != (0.0, 0.0) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert emu.robot.command == (0.0, 0.0)
+    assert emu.stops[-1].reason == "watchdog" and emu.stops[-1].real_s - t0 < 1.0
+    assert emu.flags == FLAG_WATCHDOG | FLAG_STOPPED
+
+
 def test_open_missing_port() -> None:
     with pytest.raises(MotorLinkError):
         MotorBoard.open(os.path.join("/dev", "no-such-motor-board"))
