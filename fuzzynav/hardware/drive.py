@@ -149,7 +149,9 @@ class DriveLog:
       (the controller's RobotParams) and the caller's extras (controller file, ports).
     - ``step`` (one per controller step): ``step``, ``t`` (scan time [s]), ``latency_ms`` (scan
       arrival to command sent), ``skipped_scans`` (older scans dropped because the loop fell
-      behind), ``scan`` (:func:`scan_summary`), ``ticks`` (left, right since the start),
+      behind), ``lidar_dropped`` (measurements the lidar client discarded so far because the
+      host fell behind, or null), ``scan`` (:func:`scan_summary`), ``ticks`` (left, right since
+      the start),
       ``pose`` (the controller's estimate, or null), ``mode``, ``arrived``, the commanded
       ``v_left``, ``v_right``, ``v`` [m/s], ``omega`` [rad/s], ``applied`` (what the board
       accepted after its clamp) [m/s], ``fault`` (why the command is STOP, or null) and, for
@@ -465,7 +467,9 @@ def _drive(controller: Any, lidar: ScanStream, motors: MotorLink,
             if log is not None or on_step is not None:
                 record = {"event": "step", "step": steps, "t": scan.t,
                           "latency_ms": 1000.0 * (time.monotonic() - last_scan_real),
-                          "skipped_scans": skipped, "scan": scan_summary(scan),
+                          "skipped_scans": skipped,
+                          "lidar_dropped": getattr(lidar, "dropped_measurements", None),
+                          "scan": scan_summary(scan),
                           "ticks": list(ticks), "pose": _controller_pose(controller, cmd),
                           "mode": str(cmd.mode), "arrived": arrived,
                           "v_left": v_left, "v_right": v_right,

@@ -86,6 +86,31 @@ def _a2_client_class(rplidar: Any) -> type:
     return _RPLidarA2Client
 
 
+class _DropCounter:
+    """The client's logger, counting the measurements it throws away.
+
+    When the host falls behind, ``rplidar`` empties its input buffer and says so only in a log
+    warning ("Too many measurments in the input buffer: N/500. Clearing buffer..."). Those
+    revolutions are incomplete, and a host that lags that far does not drive as it was tuned:
+    the count is kept (:attr:`RPLidarA2.dropped_measurements`, in every drive log step) instead
+    of a warning line per clear.
+    """
+
+    def __init__(self, logger: Any) -> None:
+        self._logger = logger
+        self.dropped = 0
+
+    def warning(self, msg: str, *args: Any, **kwargs: Any) -> None:
+        if msg.startswith("Too many measurments") and args:
+            self.dropped += int(args[0])
+            self._logger.debug(msg, *args, **kwargs)
+            return
+        self._logger.warning(msg, *args, **kwargs)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._logger, name)
+
+
 class RPLidarA2:
     """An RPLIDAR A2 on a serial port, yielding one :class:`Scan` per revolution.
 
@@ -108,6 +133,8 @@ class RPLidarA2:
             self._client = _a2_client_class(rplidar)(port, baudrate=baudrate, timeout=timeout_s)
         except self._errors as err:
             raise LidarError(f"cannot open the lidar on {port}: {err}") from err
+        self._drops = _DropCounter(self._client.logger)
+        self._client.logger = self._drops
         try:
             self._client.stop()  # a device left scanning would garble the next reply
             time.sleep(0.02)
@@ -120,6 +147,11 @@ class RPLidarA2:
         if self.health[0] == "Error":
             self._client.disconnect()
             raise LidarError(f"the lidar on {port} reports an error, code {self.health[1]}")
+
+    @property
+    def dropped_measurements(self) -> int:
+        """Measurements the client discarded because the host fell behind, since opening."""
+        return self._drops.dropped
 
     def __enter__(self) -> RPLidarA2:
         return self

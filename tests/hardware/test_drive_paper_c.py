@@ -93,7 +93,11 @@ def test_drive_brings_the_robot_to_the_goal_in_paper_c(baseline_json, tmp_path) 
     steps = [r for r in records if r["event"] == "step"]
     # On an overloaded machine the host may fall behind the emulated clock (skipped scans,
     # the board's watchdog): a different closed loop, which need not match the simulator.
-    kept_up = sum(s["skipped_scans"] for s in steps) == 0 and not board_watchdog_stops
+    # The rplidar client empties its buffer when the host lags (lidar_dropped): that is falling
+    # behind too, with incomplete revolutions, and it is what made this comparison fail under
+    # load while no whole scan was skipped.
+    kept_up = (sum(s["skipped_scans"] for s in steps) == 0 and not board_watchdog_stops
+               and steps[-1]["lidar_dropped"] == 0)
     if kept_up:
         sim_gap = float(sim.min_clearance_m[0])
         assert abs(gap - sim_gap) < CLEARANCE_TOL_M, (gap, sim_gap)

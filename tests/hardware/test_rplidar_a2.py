@@ -223,3 +223,22 @@ def test_partial_first_revolution_is_dropped() -> None:
         with RPLidarA2Emulator(source, EmulatorClock(4.0)) as emu, RPLidarA2(emu.port) as lidar:
             scans = [s for _, s in zip(range(2), lidar.scans(), strict=False)]
         assert [s.ranges.size for s in scans] == [len(angles)] * 2
+
+
+def test_measurements_the_client_drops_are_counted(caplog) -> None:
+    """A host that stops reading for a while: the client empties its buffer (a warning line
+    each time, formerly); the driver counts the dropped measurements instead."""
+    angles, source = _source(n=400)
+    with RPLidarA2Emulator(source, EmulatorClock(1.0)) as emu:
+        lidar = RPLidarA2(emu.port)
+        try:
+            scans = lidar.scans()
+            next(scans)
+            assert lidar.dropped_measurements == 0
+            time.sleep(0.5)  # 2000 measurements arrive meanwhile, beyond the client's 500
+            next(scans)
+            dropped = lidar.dropped_measurements
+        finally:
+            lidar.close()
+    assert dropped >= 500
+    assert not [r for r in caplog.records if r.levelname == "WARNING"]
