@@ -52,6 +52,7 @@ __all__ = ["Command", "Controller", "perception_params"]
 # this many times robot.max_wheel_speed_mps is a wrong count, not motion.
 _ENCODER_SLACK = 2.0  # [-]
 _ENCODER_MARGIN_TICKS = 4  # ... plus this many ticks of counter jitter [tick]
+_MAX_POSITION_M = 1e6  # positions (pose, waypoints) farther from the origin are refused [m]
 
 
 @dataclass(frozen=True)
@@ -101,8 +102,8 @@ class Controller:
         """Start a route from ``pose`` (x, y, theta) through ``waypoints``; the last is the goal.
 
         Clears the tracks, the encoder baseline and a latched encoder fault."""
-        p = _floats(pose, "pose")
-        w = _floats(waypoints, "waypoints")
+        p = _position(_floats(pose, "pose"), "pose")
+        w = _position(_floats(waypoints, "waypoints"), "waypoints")
         if p.shape != (3,):
             raise ValueError(
                 f"pose must be three finite numbers (x, y, theta), got {bounded_repr(pose)}")
@@ -245,7 +246,7 @@ class Controller:
             raise ValueError("give either pose or ticks, not both")
         previous = self._pose
         if pose is not None:
-            p = _floats(pose, "pose")
+            p = _position(_floats(pose, "pose"), "pose")
             if p.shape != (3,):
                 raise ValueError(f"pose must be three finite numbers, got {bounded_repr(pose)}")
             self._pose = p[None].copy()
@@ -315,6 +316,14 @@ def _scalar(value: object, name: str) -> float:
     if not math.isfinite(x):
         raise ValueError(f"{name} must be a finite number, got {x}")
     return x
+
+
+def _position(a: np.ndarray, name: str) -> np.ndarray:
+    """``a`` (a pose or waypoints) if its x and y lie within ``_MAX_POSITION_M``."""
+    xy = a[..., :2] if a.ndim >= 1 else a
+    if np.any(np.abs(xy) > _MAX_POSITION_M):
+        raise ValueError(f"{name}: positions must lie within {_MAX_POSITION_M:g} m of the origin")
+    return a
 
 
 def _floats(value: object, name: str, finite: bool = True) -> np.ndarray:

@@ -241,6 +241,8 @@ class MotorBoard:
                 self._buffer.clear()
                 self._port.write(frame)
                 reply = self._read_reply()
+                while _stale(reply, str(fields[0]), expect):  # a late reply to an earlier one
+                    reply = self._read_reply()
             except (MotorTimeout, FrameError) as err:
                 last_error = err
                 continue
@@ -284,6 +286,20 @@ class MotorBoard:
             if chunk:
                 waiting = int(getattr(self._port, "in_waiting", 0) or 0)
                 self._buffer.extend(chunk + (self._port.read(waiting) if waiting else b""))
+
+
+def _stale(reply: list[str], command: str, expect: str) -> bool:
+    """A reply that answers another command: a late reply to an earlier, timed-out attempt.
+
+    Resetting the input buffer before sending drops replies that came in time to be dropped;
+    one that arrives after that (a board or link slower than ``timeout_s``, as under load)
+    would otherwise be taken as this command's reply ("WDT answered with ACK,STOP").
+    """
+    if reply[0] == "ERR":
+        return False
+    if reply[0] == "ACK" and expect == "ACK":
+        return len(reply) < 2 or reply[1] != command
+    return reply[0] != expect and reply[0] in ("ACK", "ENC", "PONG")
 
 
 def _mm_s(v_mps: float) -> int:

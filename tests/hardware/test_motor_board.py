@@ -180,3 +180,50 @@ def test_overlong_line_is_one_frame_error(board) -> None:
         assert decode_frame(link.readline()) == ["ERR", "FRAME"]
         link.write(encode_frame(["PING"]))
         assert decode_frame(link.readline())[0] == "PONG"  # the board resynchronised
+
+
+class _LateBoard:
+    """A serial port whose board answers each command, but the reply to the first STOP comes
+    only after the host has sent its next command (a board slower than the client's timeout,
+    as on a loaded machine)."""
+
+    def __init__(self) -> None:
+        self.pending = bytearray()
+        self.late = b""
+        self.sent: list[list[str]] = []
+
+    def write(self, data: bytes) -> int:
+        fields = decode_frame(data)
+        self.sent.append(fields)
+        self.pending.extend(self.late)  # the late reply arrives now, before this one's
+        self.late = b""
+        reply = ["ACK", *fields] if fields[0] in ("STOP", "WDT") else ["PONG", 1, "x"]
+        if fields[0] == "STOP" and len(self.sent) == 1:
+            self.late = encode_frame(reply)  # missed its deadline: comes after the retry's
+        self.pending.extend(encode_frame(reply))
+        return len(data)
+
+    def read(self, size: int = 1) -> bytes:
+        out = bytes(self.pending[:size])
+        del self.pending[:size]
+        return out
+
+    @property
+    def in_waiting(self) -> int:
+        return len(self.pending)
+
+    def reset_input_buffer(self) -> None:
+        self.pending.clear()
+
+    def close(self) -> None:
+        pass
+
+
+def test_a_late_reply_to_an_earlier_command_is_not_taken_for_this_ones() -> None:
+    """STOP, its reply late, then WDT: the late ACK,STOP is skipped, not reported as the WDT's
+    reply ("WDT answered with ['ACK', 'STOP']" stopped a drive at start under load)."""
+    port = _LateBoard()
+    host = MotorBoard(port, timeout_s=0.05)
+    host.stop()
+    assert host.set_watchdog(0.3) == 0.3
+    assert [f[0] for f in port.sent] == ["STOP", "WDT"]
