@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -182,3 +183,51 @@ def test_drive_emulate_paper_c_reaches_the_goal(baseline_json, tmp_path, capsys)
 def test_drive_emulate_bad_arguments(baseline_json, capsys, extra, message) -> None:
     assert main(["drive", str(baseline_json), *extra]) == 2
     assert message in capsys.readouterr().err
+
+
+def test_a_covered_lidar_stops_the_real_runtime_and_the_log_says_why(baseline_json,
+                                                                      tmp_path) -> None:
+    """The real runtime on emulated hardware: 1 s into the drive every return reads 0.05 m (a
+    cover on the lidar, below range_min). The next revolutions are a fault: STOP, logged with
+    the reason, and the drive ends after fault_timeout_s with the wheels stopped."""
+    from fuzzynav.hardware.drive import DriveConfig, DriveFault, DriveLog, drive
+    from fuzzynav.hardware.lidar import RPLidarA2
+    from fuzzynav.hardware.motors import MotorBoard
+
+    rig = make_rig(room_world(goal=(2.5, 0.0)), scale=2.0)
+    seeing = rig.lidar.source
+    covered: list[float] = []
+
+    def source(t: float):
+        angles, ranges = seeing(t)
+        if covered:
+            return angles, np.full_like(ranges, 0.05)
+        return angles, ranges
+
+    rig.lidar.source = source
+    log_path = tmp_path / "covered.jsonl"
+    lidar = RPLidarA2(rig.lidar.port, clock=rig.clock)
+    motors = MotorBoard.open(rig.board.port, timeout_s=0.5)
+    try:
+        with DriveLog(log_path) as log, pytest.raises(DriveFault, match="0 of 90 beams valid"):
+            timer = threading.Timer(1.0, lambda: covered.append(time.monotonic()))
+            timer.start()
+            drive(Controller.load(baseline_json), lidar, motors, [(2.5, 0.0)], log=log,
+                  clock=rig.clock, config=DriveConfig(board_watchdog_s=5.0, fault_timeout_s=1.0))
+        stop = next((s for s in rig.board.stops if s.real_s >= covered[0]), None)
+        command = rig.robot.command
+    finally:
+        timer.cancel()
+        lidar.close()
+        motors.close()
+        close_rig(rig)
+    assert stop is not None and stop.reason == "SPD" and command == (0.0, 0.0)
+    assert any(c[0] == "SPD" and c[1:] != ["0", "0"] for c in rig.board.commands)
+    latency = stop.real_s - covered[0]
+    print(f"covered lidar -> wheels commanded 0: {latency:.3f} s")
+    assert latency < 1.0  # a revolution or two of the emulated lidar, plus the loop
+    records = read_drive_log(log_path)
+    faulty = [r for r in records if r["event"] == "step" and r["fault"]]
+    assert faulty and all(r["mode"] == "STOP" and r["applied"] == [0.0, 0.0] for r in faulty)
+    assert "below range_min" in faulty[0]["fault"]
+    assert records[-1]["reason"] == "fault"
