@@ -8,12 +8,14 @@ live in :mod:`fuzzynav.hardware.emulators`, which also imports the simulator.
 from fuzzynav.hardware.drive import (
     DriveConfig,
     DriveError,
+    DriveFault,
     DriveLog,
     DriveResult,
     WatchdogTimeout,
     drive,
     read_drive_log,
     scan_summary,
+    stop_signals,
 )
 from fuzzynav.hardware.lidar import LidarError, RPLidarA2, Scan, measurements_to_scan
 from fuzzynav.hardware.motors import (
@@ -28,6 +30,7 @@ from fuzzynav.hardware.motors import (
 __all__ = [
     "DriveConfig",
     "DriveError",
+    "DriveFault",
     "DriveLog",
     "DriveResult",
     "EncoderReading",
@@ -44,4 +47,5 @@ __all__ = [
     "measurements_to_scan",
     "read_drive_log",
     "scan_summary",
+    "stop_signals",
 ]
