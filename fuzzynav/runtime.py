@@ -19,8 +19,9 @@ Faults (the command is STOP, both wheels 0, and ``Command.fault`` says why):
   return within range", free; NaN, ``-inf`` and ranges below ``range_min`` are invalid, as is
   a beam whose angle is not finite). The next scan with enough valid beams drives again.
 - an encoder count that jumps farther than the wheels can turn in the time since the last
-  step (``_ENCODER_SLACK`` times ``robot.max_wheel_speed_mps``): the pose is lost, and every
-  later step is STOP until :meth:`Controller.reset`.
+  step (``_ENCODER_SLACK`` times ``robot.max_wheel_speed_mps``, over at least
+  ``_ENCODER_WINDOW_S``): the pose is lost, and every later step is STOP until
+  :meth:`Controller.reset`.
 
 Invalid arguments (not a fault of the robot's sensors but of the caller) raise ``ValueError``
 with one line naming the argument: non-finite or huge numbers, strings, an empty scan, beam
@@ -52,6 +53,10 @@ __all__ = ["Command", "Controller", "perception_params"]
 # this many times robot.max_wheel_speed_mps is a wrong count, not motion.
 _ENCODER_SLACK = 2.0  # [-]
 _ENCODER_MARGIN_TICKS = 4  # ... plus this many ticks of counter jitter [tick]
+# ... over at least this long: a drive loop reads the counts when it takes a scan, which under
+# load can be well after the scan's time t, so counts may span more time than the scans' dt
+# (a loaded emulated run read 259 ticks between two scans 0.016 s apart).
+_ENCODER_WINDOW_S = 1.0  # [s]
 _MAX_POSITION_M = 1e6  # positions (pose, waypoints) farther from the origin are refused [m]
 
 
@@ -267,12 +272,14 @@ class Controller:
                             for now, last in zip(k, self._ticks, strict=True)]], dtype=float)
         self._ticks = k
         if dt is not None:
-            limit = (_ENCODER_SLACK * self.robot.max_wheel_speed_mps * dt
+            window = max(dt, _ENCODER_WINDOW_S)
+            limit = (_ENCODER_SLACK * self.robot.max_wheel_speed_mps * window
                      / self.robot.metres_per_tick + _ENCODER_MARGIN_TICKS)
             if np.any(np.abs(dticks) > limit):
-                self._lost = (f"encoders: a jump of {dticks[0].tolist()} ticks in {dt:.3g} s is "
-                              f"faster than {_ENCODER_SLACK:g} x robot.max_wheel_speed_mps; "
-                              "the pose is lost until reset")
+                self._lost = (f"encoders: a jump of {dticks[0].astype(int).tolist()} ticks "
+                              f"(more than {limit:.0f}: {_ENCODER_SLACK:g} x robot."
+                              f"max_wheel_speed_mps over {window:.3g} s); the pose is lost "
+                              "until reset")
                 return None
         self._pose = dead_reckon(self.robot, self._pose, dticks)
         if dt is not None:

@@ -328,3 +328,11 @@ def test_bad_counts_are_a_clear_error(ctrl, ticks, message):
 def test_bad_numbers_are_a_clear_error(ctrl, ranges, t, message):
     with pytest.raises(ValueError, match=message):
         ctrl.step(ranges, t, ticks=(0, 0))
+
+
+def test_counts_read_late_after_close_scans_are_not_a_jump(ctrl):
+    """A loaded drive loop took two scans 0.016 s apart but read the counts 259 ticks apart
+    (its reading lags the scans): within a second of travel at the wheel limit, not a fault."""
+    cmds = [ctrl.step(np.full(400, np.inf), t, ticks=tk)
+            for t, tk in ((0.0, (0, 0)), (0.1, (40, 40)), (0.1157, (299, 294)))]
+    assert all(c.fault is None for c in cmds)
