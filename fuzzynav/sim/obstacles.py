@@ -18,9 +18,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from fuzzynav.sim.backend import resolve_backend
+from fuzzynav.sim.social import SocialForceParams, social_forces, social_step
 from fuzzynav.sim.world import KIND_CONSTANT_VELOCITY, KIND_PATROL, KIND_SOCIAL, Obstacles
 
-__all__ = ["ObstacleState", "obstacle_state", "walked_time"]
+__all__ = ["ObstacleState", "advance_obstacles", "obstacle_state", "walked_time"]
 
 
 @dataclass(frozen=True)
@@ -32,6 +33,8 @@ class ObstacleState:
     velocity_xy: np.ndarray  # (B, K, 2) [m/s]
     radius_m: np.ndarray  # (B, K) [m]
     active: np.ndarray  # (B, K) bool: valid and already appeared
+    goal_index: np.ndarray | None = None  # (B, K) int: a reactive pedestrian's current goal,
+    # a point of its patrol polyline; None until the first step that moves one
 
 
 def obstacle_state(obstacles: Obstacles, t_s: float, backend: str | None = None) -> ObstacleState:
@@ -56,7 +59,7 @@ def obstacle_state(obstacles: Obstacles, t_s: float, backend: str | None = None)
     velocity = np.where(moving[..., None], obstacles.velocity_xy, 0.0)
     patrol = (obstacles.kind == KIND_PATROL) | (obstacles.kind == KIND_SOCIAL)
     if patrol.any():
-        p_xy, p_vel = _patrol(obstacles, walked)
+        p_xy, p_vel, _ = _patrol(obstacles, walked)
         centre = np.where(patrol[..., None], p_xy, centre)
         velocity = np.where(patrol[..., None], p_vel, velocity)
     # Before it appears an obstacle is at rest at its start (it is inactive anyway).
@@ -77,8 +80,10 @@ def walked_time(elapsed_s: np.ndarray, go_s: np.ndarray,
     return walked, ~stops | (into < go_s)
 
 
-def _patrol(obstacles: Obstacles, elapsed_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Position and velocity along each closed patrol polyline after ``elapsed_s`` of walking."""
+def _patrol(obstacles: Obstacles,
+            elapsed_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Position, velocity and segment index along each closed patrol polyline after
+    ``elapsed_s`` of walking."""
     pts = obstacles.patrol_xy  # (B, K, P, 2)
     n = np.maximum(obstacles.n_patrol, 1)  # (B, K)
     n_pts = pts.shape[2]
@@ -101,4 +106,59 @@ def _patrol(obstacles: Obstacles, elapsed_s: np.ndarray) -> tuple[np.ndarray, np
     frac = np.where(seg_len > 0, (s - start) / safe_len, 0.0)
     xy = p0 + d * frac[..., None]
     velocity = d / safe_len[..., None] * np.where(seg_len > 0, obstacles.speed_mps, 0.0)[..., None]
-    return xy, velocity
+    return xy, velocity, j
+
+
+def _goal_index(obstacles: Obstacles, t_s: float) -> np.ndarray:
+    """(B, K) the patrol point each walker heads for at ``t_s`` in closed form."""
+    elapsed = np.maximum(t_s - obstacles.t_appear_s, 0.0)
+    walked, _ = walked_time(elapsed, obstacles.go_s, obstacles.pause_s)
+    _, _, j = _patrol(obstacles, walked)
+    return (j + 1) % np.maximum(obstacles.n_patrol, 1)
+
+
+def advance_obstacles(obstacles: Obstacles, walls: np.ndarray, wall_valid: np.ndarray,
+                      state: ObstacleState, t_next_s: float, dt_s: float, robot_xy: np.ndarray,
+                      robot_velocity_xy: np.ndarray, social: SocialForceParams,
+                      backend: str | None = None) -> ObstacleState:
+    """The obstacles at ``t_next_s``, one period ``dt_s`` after ``state``.
+
+    Scripted obstacles are where ``obstacle_state`` puts them. A reactive pedestrian that was
+    out at ``state.t_s`` takes one Social Force step (``fuzzynav.sim.social``) among the walls
+    (B, S, 2, 2), every other obstacle that is out and the robot, at ``robot_xy`` (B, 2) with
+    ``robot_velocity_xy`` (B, 2) [m/s]; one not out yet keeps its closed form (its start), so it
+    appears where its walk begins.
+    """
+    t_next = t_next_s
+    nxt = obstacle_state(obstacles, t_next, backend)
+    reactive = obstacles.valid & (obstacles.kind == KIND_SOCIAL)
+    if not reactive.any():
+        return nxt
+    walking = reactive & state.active  # (B, K)
+    index = state.goal_index if state.goal_index is not None else \
+        _goal_index(obstacles, state.t_s)
+    n = np.maximum(obstacles.n_patrol, 1)
+    rows, slots = np.indices(index.shape)
+
+    def goal_of(i: np.ndarray) -> np.ndarray:
+        return obstacles.patrol_xy[rows, slots, i]  # (B, K, 2)
+
+    goal = goal_of(index)
+    reached = walking & (np.hypot(*np.moveaxis(goal - state.centre_xy, -1, 0))
+                         < social.goal_switch_m)
+    index = np.where(reached, (index + 1) % n, index)
+    goal = goal_of(index)
+    pos = np.concatenate([state.centre_xy, robot_xy[:, None]], axis=1)  # (B, A, 2)
+    vel = np.concatenate([state.velocity_xy, robot_velocity_xy[:, None]], axis=1)
+    agent = np.concatenate([state.active, np.ones((index.shape[0], 1), bool)], axis=1)
+    force = social_forces(social, pos, vel, agent, walking, goal, obstacles.speed_mps,
+                          obstacles.radius_m, obstacles.group, walls, wall_valid, backend)
+    moved, velocity = social_step(social, state.centre_xy, state.velocity_xy, force, goal,
+                                  obstacles.speed_mps, dt_s)
+    fresh = _goal_index(obstacles, t_next)
+    return ObstacleState(
+        t_s=float(t_next),
+        centre_xy=np.where(walking[..., None], moved, nxt.centre_xy),
+        velocity_xy=np.where(walking[..., None], velocity, nxt.velocity_xy),
+        radius_m=nxt.radius_m, active=nxt.active,
+        goal_index=np.where(walking, index, fresh))

@@ -12,7 +12,8 @@ population x scenarios batch. Each control period of length T_s, for every runni
 6. the true pose moves along the exact arc of the wheel travel (``arc_step``, where the paper
    writes the Euler step of Eqs. 4-6; optional wheel slip), the encoders count pulses and
    dead-reckoning updates the estimate with the paper's Eqs. 7-9;
-7. the obstacles move to t + T_s, contact is checked and the metrics accumulate; an episode ends
+7. the obstacles move to t + T_s (reactive pedestrians by a Social Force step that sees the
+   robot, ``fuzzynav.sim.social``), contact is checked and the metrics accumulate; an episode ends
    on its first contact (unless ``end_on_collision`` is off, then contacts are counted) or when
    t + T_s reaches the time limit.
 
@@ -59,8 +60,9 @@ from fuzzynav.sim.metrics import (
     route_length,
 )
 from fuzzynav.sim.noise import ScenarioNoise
-from fuzzynav.sim.obstacles import ObstacleState, obstacle_state
+from fuzzynav.sim.obstacles import ObstacleState, advance_obstacles, obstacle_state
 from fuzzynav.sim.perception import PerceptionParams, TrackState, perceive
+from fuzzynav.sim.social import SocialForceParams
 from fuzzynav.sim.world import Obstacles, World
 
 __all__ = [
@@ -119,6 +121,7 @@ class RolloutConfig:
     robot: RobotParams = field(default_factory=RobotParams)
     lidar: LidarParams = field(default_factory=LidarParams)
     perception: PerceptionParams = field(default_factory=PerceptionParams)
+    social: SocialForceParams = field(default_factory=SocialForceParams)  # reactive pedestrians
     max_time_s: float = 60.0  # episodes still running then end by timeout [s]
     reach_m: float = 0.3  # an intermediate waypoint is passed within this [m]
     goal_tolerance_m: float = 0.15  # the goal is reached within this [m]
@@ -262,8 +265,13 @@ def step(config: RolloutConfig, world: World, state: SimState, policy: Policy,
     t_next = (state.k + 1) * dt
     # 7. An obstacle does not appear on top of the robot (nobody drops a pallet onto it): its
     # appearance waits, a period at a time, until the robot is clear of it.
+    # Reactive pedestrians see the robot where it was at t, driving at its wheels' speed then.
     delay = state.appear_delay_s
-    obs_next = obstacle_state(_delayed(world.obstacles, delay), t_next, config.backend)
+    heading = np.stack([np.cos(state.pose[:, 2]), np.sin(state.pose[:, 2])], axis=-1)
+    robot_velocity = state.wheel_speeds_mps.mean(axis=1)[:, None] * heading  # (B, 2) [m/s]
+    obs_next = advance_obstacles(_delayed(world.obstacles, delay), world.walls, world.wall_valid,
+                                 state.obstacles, t_next, dt, state.pose[:, :2], robot_velocity,
+                                 config.social, config.backend)
     appearing = obs_next.active & ~state.obstacles.active  # (B, K)
     if appearing.any():
         reach = np.hypot(*(obs_next.centre_xy - pose[:, None, :2]).transpose(2, 0, 1))
