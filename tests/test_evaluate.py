@@ -134,3 +134,55 @@ def test_evaluate_writes_the_report(setup, tmp_path: Path) -> None:
     assert code == 0
     assert (out / "evaluation.png").stat().st_size > 0
     assert json.loads((out / "evaluation.json").read_text())[0]["name"] == "straight"
+
+
+def test_per_family_sets_and_rates_by_family(setup, capsys) -> None:
+    """--per-family N: N scenarios of each family, its own seeds; rows report each family, the
+    held-out one marked, and the difficulty bins of movers and free width."""
+    path, _ = setup
+    data = yaml.safe_load(path.read_text())
+    data["scenarios"]["held_out"] = ["warehouse"]
+    path.write_text(yaml.safe_dump(data))
+    config = load_config(path)
+    seeds, kinds = split_scenarios(config, "test", per_family=3)
+    assert kinds.tolist() == [0, 0, 0, 1, 1, 1]
+    assert len(set(seeds.tolist())) == 6
+    assert config.scenarios.kinds("train", 4).tolist() == [0, 0, 0, 0]  # warehouse held out
+    assert config.scenarios.kinds("validation", 4).tolist() == [0, 1, 0, 1]
+    assert main(["evaluate", "--baseline", "straight", "--config", str(path), "--per-family",
+                 "3", "--json", "--no-report", "--no-progress"]) == 0
+    row = json.loads(capsys.readouterr().out)[0]
+    assert row["episodes"] == 6
+    fam = row["by_family"]
+    assert set(fam) == {"paper_a", "warehouse"}
+    assert fam["warehouse"]["held_out"] and not fam["paper_a"]["held_out"]
+    assert fam["paper_a"]["episodes"] == fam["warehouse"]["episodes"] == 3
+    overall = round(row["success_rate"] * 6)
+    assert round(fam["paper_a"]["success_rate"] * 3) + round(
+        fam["warehouse"]["success_rate"] * 3) == overall
+    assert sum(g["episodes"] for g in row["by_difficulty"]["free_width"]) == 6
+    assert sum(g["episodes"] for g in row["by_difficulty"]["movers"]) == 6
+
+
+def test_held_out_must_name_a_generator(setup) -> None:
+    from tuning.config import ConfigError
+
+    path, _ = setup
+    data = yaml.safe_load(path.read_text())
+    data["scenarios"]["held_out"] = ["moon"]
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ConfigError, match="scenarios.held_out"):
+        load_config(path)
+    data["scenarios"]["held_out"] = ["paper_a", "warehouse"]
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ConfigError, match="no generator"):
+        load_config(path)
+
+
+def test_least_free_width_is_the_aisle_width_down_an_aisle() -> None:
+    from fuzzynav.evaluation.stats import difficulty
+    from fuzzynav.sim.scenarios import AislesParams, get_scenario
+
+    p = AislesParams(aisle_width_m=(1.5, 1.5), cross_aisle_width_m=(2.0, 2.0), n_pillars=(0, 0))
+    world = get_scenario("aisles").generate(p, 4, 0)
+    np.testing.assert_allclose(difficulty(world)["least_free_width_m"], 1.5, atol=1e-9)

@@ -18,6 +18,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
+import numpy as np
 import yaml
 
 from fuzzynav.robot import LidarParams, RobotParams
@@ -170,14 +171,37 @@ class SplitConfig:
 class ScenariosConfig:
     """Where the robot drives: a registered generator and the train/validation/test splits."""
 
-    # Each entry's `type:` names a registered generator, the rest fills its Params; scenario j
-    # of a split comes from generator j mod len(generators).
+    # Each entry's `type:` names a registered generator (a family), the rest fills its Params;
+    # scenario j of a split comes from generator j mod len(generators) (of those it draws from).
     generators: tuple[Named, ...] = spec(variants=_GENERATORS)
     train: SplitConfig = SplitConfig(count=16, seed=0, resample=True)  # seen by the search
     validation: SplitConfig = SplitConfig(count=32, seed=1_000_000)  # selects what is exported
     test: SplitConfig = SplitConfig(count=64, seed=2_000_000)  # reported, never seen in tuning
+    # Families (generator types) the train split leaves out entirely: never seen in tuning,
+    # in validation and test like every other family. () for none.
+    held_out: tuple[str, ...] = ()
+
+    @property
+    def families(self) -> tuple[str, ...]:
+        """The name of each generator: its type, with its index where a type repeats."""
+        types = [g.type for g in self.generators]
+        return tuple(t if types.count(t) == 1 else f"{t}#{i}" for i, t in enumerate(types))
+
+    def kinds(self, split: str, count: int) -> np.ndarray:
+        """(count,) the generator index of each scenario of a split: the generators it draws
+        from (every one but the held-out families for train), in turn."""
+        pool = [i for i, g in enumerate(self.generators)
+                if split != "train" or g.type not in self.held_out]
+        return np.asarray(pool, dtype=int)[np.arange(count) % len(pool)]
 
     def __post_init__(self) -> None:
+        types = {g.type for g in self.generators}
+        for name in self.held_out:
+            if name not in types:
+                raise ValueError(f"scenarios.held_out: {name!r} is not the type of any of "
+                                 f"scenarios.generators ({', '.join(sorted(types))})")
+        if types and types <= set(self.held_out):
+            raise ValueError("scenarios.held_out leaves the train split no generator")
         seeds = [self.train.seed, self.validation.seed, self.test.seed]
         if len(set(seeds)) != 3:
             raise ValueError("scenarios: train, validation and test need different seeds")

@@ -61,7 +61,7 @@ def demonstration(
 
     count = config.controller.imitate_scenarios
     seeds = scenario_seeds(config.scenarios.train.seed + _DEMO_SEED_OFFSET, count)
-    kinds = np.arange(count) % len(config.scenarios.generators)
+    kinds = config.scenarios.kinds("train", count)
     generators = tuple((g.type, g.params) for g in config.scenarios.generators)
     world = scenario_batch(generators, seeds, kinds)
     rollout(world, policy, rollout_config(config), ScenarioNoise(seeds, 1))

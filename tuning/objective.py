@@ -105,7 +105,7 @@ class BatchObjective:
         X = np.atleast_2d(np.asarray(X, dtype=float))
         count = _split_count(self.config.scenarios, split)
         seeds = scenario_seeds(seed, count)
-        kinds = np.arange(count) % len(self.config.scenarios.generators)
+        kinds = self.config.scenarios.kinds(split, count)
         metrics = run_batch(self.episodes, X, seeds, self.config.n_jobs, kinds)
         values = objective_values(metrics, self.config.cost, self.objective_names)
         return Evaluation(values=values, metrics=metrics, seeds=seeds, kinds=kinds)
@@ -118,7 +118,7 @@ class BatchObjective:
         X = np.clip(self.x0 + 0.1 * rng.standard_normal((P, D)), 0.0, 1.0)
         count = self.config.scenarios.train.count
         seeds = scenario_seeds(self.config.scenarios.train.seed, count)
-        kinds = np.arange(count) % len(self.config.scenarios.generators)
+        kinds = self.config.scenarios.kinds("train", count)
         return benchmark_generation(self.episodes, X, seeds, n_jobs, repeats, kinds)
 
     def draw(self, x: np.ndarray, run_dir: Path, test_seed: int) -> list[Path]:

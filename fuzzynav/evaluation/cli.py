@@ -29,6 +29,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, metavar="N",
                         help="draw the scenarios from this root seed instead of the split's "
                              "(a fresh set, e.g. to check a result beyond the test set)")
+    parser.add_argument("--per-family", type=int, metavar="N",
+                        help="a set of N scenarios of every family (generator) of the config, "
+                             "each family's own, instead of the split's mix")
     parser.add_argument("--max-time", type=float, metavar="S",
                         help="episode time limit [s] (default: the config's simulation)")
     parser.add_argument("--show", type=int, default=3, metavar="N",
@@ -88,7 +91,8 @@ def run(args: argparse.Namespace) -> int:
                 if given or path.is_file():
                     weights, note = dataclasses.asdict(baseline.load_weights(path)), str(path)
             contenders.append(baseline_contender(name, config.robot, weights, note))
-        seeds, kinds = split_scenarios(config, args.split, args.episodes, args.seed)
+        seeds, kinds = split_scenarios(config, args.split, args.episodes, args.seed,
+                                       args.per_family)
         root = split_root_seed(config, args.split, args.seed)
     except (ControllerFileError, ValueError, OSError) as err:
         return fail(str(err))
@@ -96,7 +100,8 @@ def run(args: argparse.Namespace) -> int:
     result = evaluate_contenders(contenders, generators, settings, seeds, kinds,
                                  show=0 if args.no_report else args.show,
                                  progress=False if args.no_progress else None)
-    table = rows(result, contenders, args.split if args.seed is None else None, root)
+    table = rows(result, contenders, args.split if args.seed is None else None, root,
+                 config.scenarios.families, config.scenarios.held_out)
     if args.json:
         print(json.dumps(table, indent=2))
     else:

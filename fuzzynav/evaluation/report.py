@@ -9,7 +9,12 @@ from typing import Any
 import numpy as np
 
 from fuzzynav.evaluation.run import Contender, EvaluationRun
-from fuzzynav.evaluation.stats import difficulty_groups, group_labels, summarise_episodes
+from fuzzynav.evaluation.stats import (
+    difficulty_groups,
+    family_groups,
+    group_labels,
+    summarise_episodes,
+)
 
 __all__ = ["PATH_RATIO_SLACK", "format_table", "rows", "versus"]
 
@@ -21,8 +26,11 @@ def _digest(seeds: np.ndarray) -> str:
 
 
 def rows(run: EvaluationRun, contenders: list[Contender], split: str | None,
-         root_seed: int) -> list[dict[str, Any]]:
-    """One object per contender: rates with 95 % Wilson intervals, means, difficulty groups.
+         root_seed: int, families: tuple[str, ...] | None = None,
+         held_out: tuple[str, ...] = ()) -> list[dict[str, Any]]:
+    """One object per contender: rates with 95 % Wilson intervals, means, difficulty groups,
+    and the same rates per family (``families`` names each generator index of ``run.kinds``;
+    those in ``held_out``, families the tuning never saw, are marked so).
 
     ``split`` names the config's split the scenarios come from, None for another root seed;
     ``root_seed`` is the seed they were drawn from either way.
@@ -33,6 +41,10 @@ def rows(run: EvaluationRun, contenders: list[Contender], split: str | None,
     """
     count_labels = group_labels(run.difficulty["n_obstacles"])
     speed_labels = group_labels(run.difficulty["mean_speed_mps"], " m/s")
+    mover_labels = group_labels(run.difficulty["n_moving"])
+    width_labels = group_labels(run.difficulty["least_free_width_m"], " m")
+    if families is None:
+        families = tuple(f"generator {i}" for i in range(int(np.max(run.kinds, initial=0)) + 1))
     digest = _digest(run.seeds)
     out = []
     for c in contenders:
@@ -48,7 +60,12 @@ def rows(run: EvaluationRun, contenders: list[Contender], split: str | None,
         row["by_difficulty"] = {
             "obstacle_count": difficulty_groups(m["arrived"], count_labels),
             "obstacle_speed": difficulty_groups(m["arrived"], speed_labels),
+            "movers": difficulty_groups(m["arrived"], mover_labels),
+            "free_width": difficulty_groups(m["arrived"], width_labels),
         }
+        row["by_family"] = family_groups(m, run.kinds, families)
+        for name, entry in row["by_family"].items():
+            entry["held_out"] = name.split("#")[0] in held_out
         out.append(row)
     reference = next((r for r in out if r["name"] == "dwa"), None)
     if reference is not None:
@@ -98,7 +115,20 @@ def format_table(table: list[dict[str, Any]]) -> str:
     lines.append("path: path-length ratio of arrived episodes; t_goal [s]; clear: mean minimum "
                  "clearance [m]; |jerk| [m/s^3]; ms/step: controller time per robot-step in the "
                  "batch; 1 robot: the same for one scenario driven alone")
-    for axis, title in (("obstacle_count", "obstacles"), ("obstacle_speed", "obstacle speed")):
+    families = list(table[0].get("by_family", {}))
+    if len(families) > 1:
+        lines.append("")
+        lines.append("by family: success / collision / timeout [95% CI], episodes")
+        for r in table:
+            for name in families:
+                f = r["by_family"][name]
+                lines.append(f"  {r['name'][:22]:<22} {name:<14} {_rate(f, 'success'):>18} "
+                             f"{_rate(f, 'collision'):>18} {_rate(f, 'timeout'):>18} "
+                             f"n={f['episodes']}" + (" (held out of tuning)"
+                                                     if f.get("held_out") else ""))
+    for axis, title in (("obstacle_count", "obstacles"), ("movers", "moving obstacles"),
+                        ("obstacle_speed", "obstacle speed"),
+                        ("free_width", "least free width along the route")):
         groups = [g["group"] for g in table[0]["by_difficulty"][axis]]
         lines.append("")
         lines.append(f"success by {title}: " + ", ".join(

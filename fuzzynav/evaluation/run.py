@@ -83,18 +83,30 @@ def split_root_seed(config, split: str, seed: int | None = None) -> int:
 
 
 def split_scenarios(config, split: str, episodes: int | None = None,
-                    seed: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+                    seed: int | None = None,
+                    per_family: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(seeds, kinds) of a config's split, the first ``episodes`` of it (the split's count by
     default; more than the count extends the same seed sequence); ``seed`` draws them from that
-    root seed instead of the split's (another set of scenarios of the same kinds)."""
+    root seed instead of the split's (another set of scenarios of the same kinds).
+
+    ``per_family``: instead, a set of that many scenarios of every family (generator) in turn,
+    family f's seeds drawn from ``(root seed, f)``, so each family's set is its own.
+    """
     from tuning.parallel import scenario_seeds
 
     section = getattr(config.scenarios, split)
+    root = split_root_seed(config, split, seed)
+    if per_family is not None:
+        if per_family < 1:
+            raise ValueError("per_family must be >= 1")
+        n = len(config.scenarios.generators)
+        seeds = np.concatenate([np.random.SeedSequence([root, f]).generate_state(
+            per_family, dtype=np.uint64) for f in range(n)])
+        return seeds, np.repeat(np.arange(n), per_family)
     count = section.count if episodes is None else int(episodes)
     if count < 1:
         raise ValueError("episodes must be >= 1")
-    seeds = scenario_seeds(split_root_seed(config, split, seed), count)
-    return seeds, np.arange(count) % len(config.scenarios.generators)
+    return scenario_seeds(root, count), config.scenarios.kinds(split, count)
 
 
 def _timed(policy: Policy, clock: list[float]) -> Policy:

@@ -12,10 +12,10 @@ from typing import Any
 
 import numpy as np
 
-from fuzzynav.sim.world import KIND_CONSTANT_VELOCITY, KIND_PATROL, World
+from fuzzynav.sim.world import KIND_CONSTANT_VELOCITY, KIND_PATROL, KIND_SOCIAL, World
 
-__all__ = ["Z_95", "difficulty", "difficulty_groups", "group_labels", "summarise_episodes",
-           "wilson_interval"]
+__all__ = ["Z_95", "difficulty", "difficulty_groups", "family_groups", "group_labels",
+           "summarise_episodes", "wilson_interval"]
 
 Z_95 = 1.959963984540054  # two-sided 95 % quantile of the standard normal [-]
 
@@ -35,18 +35,41 @@ def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, flo
 
 
 def difficulty(world: World) -> dict[str, np.ndarray]:
-    """(B,) per episode: obstacle count, moving-obstacle count, and the mean and top speed of
-    its moving obstacles [m/s] (0 when every obstacle is static), from the world's obstacles."""
+    """(B,) per episode: obstacle count, moving-obstacle count, the mean and top speed of its
+    moving obstacles [m/s] (0 when every obstacle is static), from the world's obstacles, and
+    the least free width along the route [m]: twice the least distance from a point of the
+    route (start to goal, every 0.25 m) to a wall (the width of an aisle for a route down its
+    middle)."""
     o = world.obstacles
     speed = np.where(o.kind == KIND_CONSTANT_VELOCITY,
                      np.hypot(o.velocity_xy[..., 0], o.velocity_xy[..., 1]),
-                     np.where(o.kind == KIND_PATROL, o.speed_mps, 0.0))  # (B, K) [m/s]
+                     np.where((o.kind == KIND_PATROL) | (o.kind == KIND_SOCIAL), o.speed_mps,
+                              0.0))  # (B, K) [m/s]
     speed = np.where(o.valid, speed, 0.0)
     moving = o.valid & (speed > 0)
     n_moving = moving.sum(axis=1)
     mean = np.where(n_moving > 0, speed.sum(axis=1) / np.maximum(n_moving, 1), 0.0)
     return {"n_obstacles": o.valid.sum(axis=1), "n_moving": n_moving,
-            "mean_speed_mps": mean, "max_speed_mps": speed.max(axis=1, initial=0.0)}
+            "mean_speed_mps": mean, "max_speed_mps": speed.max(axis=1, initial=0.0),
+            "least_free_width_m": _least_free_width(world)}
+
+
+def _least_free_width(world: World, step_m: float = 0.25) -> np.ndarray:
+    out = np.full(world.batch, np.inf)
+    for b in range(world.batch):
+        pts = np.vstack([world.start_pose[b, :2], world.waypoints[b, :world.n_waypoints[b]]])
+        samples = [p + (q - p) * t[:, None] for p, q in zip(pts[:-1], pts[1:], strict=True)
+                   for t in [np.linspace(0.0, 1.0, max(int(np.hypot(*(q - p)) / step_m), 1) + 1)]]
+        xy = np.concatenate(samples) if samples else pts
+        walls = world.walls[b][world.wall_valid[b]]
+        if walls.size == 0:
+            continue
+        a, e = walls[None, :, 0], walls[None, :, 1] - walls[None, :, 0]
+        rel = xy[:, None] - a
+        u = np.clip(np.sum(rel * e, -1) / np.maximum(np.sum(e * e, -1), 1e-12), 0.0, 1.0)
+        gap = np.sqrt(np.min(np.sum((rel - u[..., None] * e) ** 2, -1), axis=1))
+        out[b] = 2.0 * gap.min()
+    return out
 
 
 def group_labels(values: np.ndarray, unit: str = "", max_groups: int = 3) -> np.ndarray:
@@ -112,3 +135,15 @@ def _sort_key(label: str) -> tuple[float, str]:
         return (float(head), label)
     except ValueError:
         return (math.inf, label)
+
+
+def family_groups(m: Mapping[str, np.ndarray], kinds: np.ndarray,
+                  families: tuple[str, ...]) -> dict[str, dict[str, Any]]:
+    """:func:`summarise_episodes` of each family's episodes (``kinds`` (E,) indexes
+    ``families``); families without an episode are left out."""
+    out = {}
+    for f, name in enumerate(families):
+        sel = np.asarray(kinds) == f
+        if sel.any():
+            out[name] = summarise_episodes({k: np.asarray(v)[sel] for k, v in m.items()})
+    return out

@@ -7,7 +7,7 @@ outer rows, up to the room's walls. Pillars (squares) stand against rack ends, i
 aisles, where a building's columns are. The room is as large as the layout.
 
 Route: the robot starts in one aisle, drives it to a cross aisle, follows the cross aisle to
-another aisle and ends inside that one. Every waypoint is on the centre line of an aisle or a
+another aisle (at most ``max_aisle_hops`` away) and ends inside that one. Every waypoint is on the centre line of an aisle or a
 cross aisle (where they meet), so no waypoint sits inside or behind a rack, and every leg is a
 straight line along free space; pillars leave the middle of the cross aisle free.
 
@@ -41,6 +41,7 @@ class AislesParams(FamilyParams):
     cross_aisle_width_m: tuple[float, float] = (1.8, 3.0)  # [m]
     n_pillars: tuple[int, int] = (0, 4)  # pillars against rack ends
     pillar_size_m: tuple[float, float] = (0.3, 0.5)  # side of a square pillar [m]
+    max_aisle_hops: int = 3  # the route's two aisles are at most this many aisles apart
 
     def __post_init__(self) -> None:
         prefix = "scenarios.aisles"
@@ -48,6 +49,8 @@ class AislesParams(FamilyParams):
         for name, lo in (("n_rows", 2), ("n_segments", 1), ("n_pillars", 0)):
             check_range(getattr(self, name), f"{prefix}.{name}", lo=lo, integer=True)
         check_range(self.rack_length_m, f"{prefix}.rack_length_m", lo=2.0)
+        if int(self.max_aisle_hops) != self.max_aisle_hops or self.max_aisle_hops < 1:
+            raise ValueError(f"{prefix}.max_aisle_hops must be an integer >= 1")
         check_range(self.rack_depth_m, f"{prefix}.rack_depth_m", lo=0.1)
         need = 2 * self.robot_radius_m + 0.2
         check_range(self.aisle_width_m, f"{prefix}.aisle_width_m", lo=need)
@@ -83,7 +86,10 @@ def _one(p: AislesParams, rng: np.random.Generator) -> World:
         yc = aisle + j * (aisle + depth) + depth / 2
         x0 = cross + i * pitch - s if side == 0 else cross + i * pitch + length
         racks.append([x0, yc - s / 2, x0 + s, yc + s / 2])
-    a, b = rng.choice(rows + 1, size=2, replace=False)
+    # Two aisles at most ``max_aisle_hops`` apart, so a route stays within an episode's time.
+    a = int(rng.integers(rows + 1))
+    others = [j for j in range(rows + 1) if j != a and abs(j - a) <= p.max_aisle_hops]
+    b = others[int(rng.integers(len(others)))]
     c = int(rng.integers(segs + 1))
     # The start is in aisle a's part next to the chosen cross aisle, the goal in aisle b's.
     seg_start = min(max(c - 1 if c == segs or rng.random() < 0.5 else c, 0), segs - 1)

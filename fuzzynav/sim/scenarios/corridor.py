@@ -34,7 +34,7 @@ class CorridorParams(FamilyParams):
     """A corridor (module docstring); ranges are drawn per scenario."""
 
     movers: MoverMix = field(default_factory=_corridor_mix)  # more head-on and crossing
-    corridor_length_m: tuple[float, float] = (15.0, 30.0)  # [m]
+    corridor_length_m: tuple[float, float] = (12.0, 25.0)  # [m]
     corridor_width_m: tuple[float, float] = (1.4, 3.0)  # [m]
     n_doors: tuple[int, int] = (0, 4)  # doorways in the side walls
     door_width_m: tuple[float, float] = (0.9, 1.4)  # [m]
