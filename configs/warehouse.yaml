@@ -1,15 +1,43 @@
-# Tune the navigator for the warehouse: aisles between racks, people, a forklift, pallets.
+# Tune the navigator for warehouses and their neighbours: fixed and procedural rack layouts,
+# halls, corridors and clutter, with people, forklifts and boxes; one family held out.
 #   fuzzynav tune configs/warehouse.yaml            # resumes if results/warehouse/ has a study
 #   fuzzynav tune configs/warehouse.yaml --storage postgresql://user@host/db --seed 2  # a worker
 # Every field and its default is documented in tuning/config.py; unknown keys are errors.
 name: warehouse
 scenarios:
+  # Families, scenario j of a split from generator j mod their count. Ranges [min, max] are
+  # drawn per scenario (fuzzynav/sim/scenarios/); each family's movers set its mix of mover
+  # behaviours (weights; non-yielding ones in every mix: a robot must survive people who do
+  # not see it); social and social_group are the reactive Social Force pedestrians.
   generators:
-    - type: warehouse          # fuzzynav.sim.scenarios registry; the rest is WarehouseParams
+    - type: warehouse          # the fixed warehouse of the first results, unchanged
       n_people: 2
       n_forklifts: 1
       n_pallets: 2
-  train: {count: 32, seed: 0, resample: true}    # fresh scenarios each generation, shared by all
+    - type: aisles             # procedural warehouse: rack rows, aisles, cross aisles, pillars
+      n_rows: [2, 6]
+      rack_length_m: [2.0, 8.0]
+      aisle_width_m: [1.0, 3.0]
+      n_people: [0, 8]
+      n_forklifts: [0, 2]
+      n_boxes: [0, 6]
+      movers: {straight: 1, patrol: 1, stop_and_go: 1, crossing: 1, group: 0.5, social: 1,
+               social_group: 0.5}
+    - type: hall               # open hall with pillars
+      n_people: [0, 8]
+      movers: {straight: 1, patrol: 0.5, stop_and_go: 0.5, crossing: 1.5, group: 0.5,
+               social: 1.5, social_group: 1}
+    - type: corridor           # doors and head-on traffic
+      movers: {straight: 2, patrol: 1, stop_and_go: 0.5, crossing: 2, group: 0.5, social: 1,
+               social_group: 0.5}
+    - type: clutter            # boxes and cylinders (radius 0.05-0.8 m)
+      cylinder_radius_m: [0.05, 0.8]
+      movers: {straight: 1, patrol: 1, stop_and_go: 1, crossing: 1, group: 0, social: 1,
+               social_group: 0}
+    - type: library            # held out of tuning: seen in validation and test only
+  held_out: [library]
+  train: {count: 30, seed: 0, resample: true}    # fresh scenarios each generation, shared by all
+                                                 #   (6 of each family but the held-out one)
   validation: {count: 1000, seed: 1000000}       # selects the exported controller
   test: {count: 1000, seed: 2000000}             # reported only
 controller:

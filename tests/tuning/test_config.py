@@ -153,7 +153,9 @@ def test_every_shipped_config_loads(path: Path) -> None:
     pytest.importorskip("fuzzynav.sim.scenarios")
     config = load_config(path)
     assert config.name == path.stem
-    assert config.scenarios.train.count % len(config.scenarios.generators) == 0
+    # every family the search sees has the same share of each generation's scenarios
+    trained = [g for g in config.scenarios.generators if g.type not in config.scenarios.held_out]
+    assert config.scenarios.train.count % len(trained) == 0
 
 
 def test_configs_load_without_the_heavy_dependencies() -> None:
