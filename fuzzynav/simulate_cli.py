@@ -19,7 +19,8 @@ HELP = "Drive a controller through a scenario and draw it (like the paper's Fig.
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "scenario", help="a registered scenario: paper_a, paper_b, paper_c, warehouse, library"
+        "scenario", help="a registered scenario: paper_a, paper_b, paper_c, warehouse, library, "
+                         "aisles, hall, corridor, clutter"
     )
     parser.add_argument(
         "--controller",

@@ -155,7 +155,8 @@ def advance_obstacles(obstacles: Obstacles, walls: np.ndarray, wall_valid: np.nd
                           obstacles.radius_m, obstacles.group, walls, wall_valid, backend)
     moved, velocity = social_step(social, state.centre_xy, state.velocity_xy, force, goal,
                                   obstacles.speed_mps, dt_s)
-    fresh = _goal_index(obstacles, t_next)
+    appearing = reactive & ~walking & nxt.active
+    fresh = _goal_index(obstacles, t_next) if appearing.any() else index
     return ObstacleState(
         t_s=float(t_next),
         centre_xy=np.where(walking[..., None], moved, nxt.centre_xy),

@@ -111,8 +111,9 @@ def social_forces(params: SocialForceParams, pos: np.ndarray, vel: np.ndarray,
         goal: (B, K, 2) its current goal [m]; desired_mps: (B, K) its desired speed [m/s].
         radius_m: (B, K) [m]; group: (B, K) int, -1 for none.
         walls, wall_valid: (B, S, 2, 2), (B, S) the wall segments.
-        backend: the wall force's kernel, ``"numpy"`` (the reference: every sample point
-            materialised) or ``"numba"`` (segments out of reach skipped); None: automatic.
+        backend: ``"numpy"`` (the reference: every wall sample point materialised) or
+            ``"numba"`` (the same forces compiled, wall segments out of reach skipped); None:
+            automatic.
     """
     p = params
     k = social.shape[1]
@@ -120,7 +121,15 @@ def social_forces(params: SocialForceParams, pos: np.ndarray, vel: np.ndarray,
     rows, slots = np.nonzero(social)  # the N pedestrians
     if rows.size == 0:
         return out
-    r_a, v_a = pos[rows, slots], vel[rows, slots]  # (N, 2)
+    r_a, radius = pos[rows, slots], radius_m[rows, slots]  # (N, 2), (N,)
+    if resolve_backend(backend) == "numba":
+        from fuzzynav.sim import _numba_social
+
+        out[rows, slots] = _numba_social.wall_force(p, walls, wall_valid, rows, r_a, radius)
+        _numba_social.forces(p, pos, vel, agent, social, rows, slots, goal, desired_mps,
+                             np.asarray(group, np.int64), out)
+        return out
+    v_a = vel[rows, slots]
     # Desired force (DesiredForce).
     e, dist = _normalize(goal[rows, slots] - r_a)
     v0 = desired_mps[rows, slots]
@@ -141,13 +150,7 @@ def social_forces(params: SocialForceParams, pos: np.ndarray, vel: np.ndarray,
     other = agent[rows] & (np.arange(pos.shape[1])[None, :] != slots[:, None])  # (N, A)
     social_f = p.social_factor * np.sum(np.where(other[..., None], pair, 0.0), axis=1)
     # Obstacle force (ObstacleForce), from the walls.
-    radius = radius_m[rows, slots]
-    if resolve_backend(backend) == "numba":
-        from fuzzynav.sim import _numba_social
-
-        obstacle_f = _numba_social.wall_force(p, walls, wall_valid, rows, r_a, radius)
-    else:
-        obstacle_f = _wall_force(p, walls, wall_valid, rows, r_a, radius)
+    obstacle_f = _wall_force(p, walls, wall_valid, rows, r_a, radius)
     # Group forces, among the pedestrians of the same episode and group id.
     member = social & (group >= 0)
     same = member[rows] & (group[rows] == group[rows, slots][:, None]) \

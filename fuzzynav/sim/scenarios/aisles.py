@@ -7,9 +7,10 @@ outer rows, up to the room's walls. Pillars (squares) stand against rack ends, i
 aisles, where a building's columns are. The room is as large as the layout.
 
 Route: the robot starts in one aisle, drives it to a cross aisle, follows the cross aisle to
-another aisle (at most ``max_aisle_hops`` away) and ends inside that one. Every waypoint is on the centre line of an aisle or a
-cross aisle (where they meet), so no waypoint sits inside or behind a rack, and every leg is a
-straight line along free space; pillars leave the middle of the cross aisle free.
+another aisle (at most ``max_aisle_hops`` away) and ends inside that one. Every waypoint is on
+the centre line of an aisle or a cross aisle (where they meet), so no waypoint sits inside or
+behind a rack, and every leg is a straight line along free space; pillars leave the middle of
+the cross aisle free.
 
 People walk the aisles wide enough to pass them and the cross aisles; forklifts drive the cross
 aisles and the outer aisles in a lane on one side; boxes (pallets) stand in the robot's aisles.
