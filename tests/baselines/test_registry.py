@@ -41,3 +41,22 @@ def test_registry_refuses_duplicates_and_names_unknown_ones() -> None:
 def test_untunable_baseline_refuses_weights() -> None:
     with pytest.raises(ValueError, match="takes no weights"):
         get_baseline("straight").policy(ROBOT, {"heading_weight": 1.0})
+
+
+@pytest.mark.parametrize("name", sorted(n for n, b in BASELINES.items() if b.tunable))
+def test_tunable_weights_round_trip_through_codec_file_and_policy(name: str, tmp_path) -> None:
+    import dataclasses
+
+    baseline = get_baseline(name)
+    codec = baseline.codec()
+    x = np.random.default_rng(0).random(len(codec.names))
+    params = codec.decode(x)
+    np.testing.assert_allclose(codec.encode(params), x, atol=1e-12)
+    baseline.save_weights(tmp_path / f"{name}.json", params, {"note": "test"})
+    assert baseline.load_weights(tmp_path / f"{name}.json") == params
+    assert callable(baseline.policy(ROBOT, dataclasses.asdict(params)))
+    field = codec.names[0]
+    with pytest.raises(ValueError, match=rf"{name}\.{field} must be"):
+        baseline.weights(**{field: float(codec.high[0]) + 1.0})
+    with pytest.raises(ValueError, match="takes no weights"):
+        get_baseline("paper").codec()
