@@ -23,7 +23,7 @@ occupied. Shape letters: H rows, W columns, N points.
 Planning is Dijkstra's algorithm (``scipy.sparse.csgraph.dijkstra``: A* with a zero heuristic;
 scipy has no A* and networkx's pure-Python A* is ~100x slower on a 10^5-node grid) on a coarse
 lattice of the fine grid's cells (one every ``plan_resolution_m``), 8-connected through cells
-clear by ``clearance_m``; each step costs its length times ``1 + centre_weight * shortfall``
+clear by ``clearance_m`` plus most of a lattice step (so the steps between them are clear); each step costs its length times ``1 + centre_weight * shortfall``
 where ``shortfall`` (0..1) is how far the cell's clearance falls below ``prefer_clearance_m``,
 so routes keep to the middle of aisles rather than graze rack corners, as a warehouse's planner
 would. The lattice path is then simplified by line of sight on the fine grid: from each kept
@@ -74,6 +74,12 @@ class OccupancyGrid:
         object.__setattr__(self, "origin_xy", (float(self.origin_xy[0]),
                                                float(self.origin_xy[1])))
         object.__setattr__(self, "origin_yaw_rad", float(self.origin_yaw_rad))
+
+    def __getstate__(self) -> dict:
+        # Derived arrays (clearance, lattices) are rebuilt where needed, not pickled to workers.
+        state = dict(self.__dict__)
+        state["_cache"] = {}
+        return state
 
     # --- geometry ------------------------------------------------------------------------------
 
@@ -253,8 +259,9 @@ def sample_free_points(grid: OccupancyGrid, n: int, clearance_m: float,
 
 def line_of_sight(grid: OccupancyGrid, a_xy: np.ndarray, b_xy: np.ndarray,
                   clearance_m: float) -> np.ndarray:
-    """(...) bool: every point of the segment(s) a -> b (..., 2) lies in a cell clear by
-    ``clearance_m``, sampled every half cell."""
+    """(...) bool: every cell the segment(s) a -> b (..., 2) passes through is clear by
+    ``clearance_m`` (at the cell's centre; a point of the segment may be up to half a cell
+    diagonal nearer an obstacle)."""
     ua = grid.world_to_local(a_xy) / grid.resolution_m
     ub = grid.world_to_local(b_xy) / grid.resolution_m
     return _clear_segments(_clear_mask(grid, clearance_m), ua, ub)
@@ -268,16 +275,31 @@ def _clear_mask(grid: OccupancyGrid, clearance_m: float) -> np.ndarray:
 
 
 def _clear_segments(clear: np.ndarray, ua: np.ndarray, ub: np.ndarray) -> np.ndarray:
-    """(...) bool: the grid-frame segments ua -> ub (..., 2) [cells] lie in ``clear`` cells."""
-    length = np.hypot(*np.moveaxis(ub - ua, -1, 0))
-    n = int(np.max(np.ceil(2.0 * length), initial=0)) + 1
-    t = np.linspace(0.0, 1.0, n + 1)  # (T,)
-    pts = ua[..., None, :] + t[:, None] * (ub - ua)[..., None, :]  # (..., T, 2)
-    col, row = np.floor(pts[..., 0]).astype(np.int64), np.floor(pts[..., 1]).astype(np.int64)
+    """(...) bool: the grid-frame segments ua -> ub (..., 2) [cells] pass through ``clear``
+    cells only (the grid's outside is not clear)."""
+    shape = ua.shape[:-1]
+    a2, b2 = ua.reshape(-1, 2), ub.reshape(-1, 2)
+    out = np.array([_clear_segment(clear, a, b) for a, b in zip(a2, b2, strict=True)], bool)
+    return out.reshape(shape)
+
+
+def _clear_segment(clear: np.ndarray, ua: np.ndarray, ub: np.ndarray) -> bool:
+    """Every cell one grid-frame segment [cells] passes through is clear: the segment is cut
+    where it crosses a grid line, and the midpoint of each piece (and each end) names a cell."""
+    d = ub - ua
+    cuts = [np.array([0.0, 1.0])]
+    for axis in (0, 1):
+        if d[axis] != 0:
+            lo, hi = sorted((ua[axis], ub[axis]))
+            lines = np.arange(np.floor(lo) + 1, np.ceil(hi))
+            cuts.append((lines - ua[axis]) / d[axis])
+    t = np.unique(np.concatenate(cuts))
+    t = np.concatenate([t, 0.5 * (t[:-1] + t[1:])])
+    pts = ua + t[:, None] * d  # (T, 2)
+    col, row = np.floor(pts[:, 0]).astype(np.int64), np.floor(pts[:, 1]).astype(np.int64)
     h, w = clear.shape
     inside = (row >= 0) & (row < h) & (col >= 0) & (col < w)
-    ok = inside & clear[np.clip(row, 0, h - 1), np.clip(col, 0, w - 1)]
-    return np.all(ok, axis=-1)
+    return bool(np.all(inside & clear[np.clip(row, 0, h - 1), np.clip(col, 0, w - 1)]))
 
 
 @dataclass(frozen=True)
@@ -299,7 +321,9 @@ def _lattice(grid: OccupancyGrid, clearance_m: float, plan_resolution_m: float,
     stride = max(1, int(round(plan_resolution_m / grid.resolution_m)))
     off = stride // 2
     clear = grid.clearance_m()[off::stride, off::stride]  # (h, w) at the lattice nodes
-    ok = clear >= clearance_m
+    # Nodes keep a margin of most of a lattice step, so that the points between two
+    # neighbours (and their cells' quantised clearance) are clear too.
+    ok = clear >= clearance_m + 0.75 * stride * grid.resolution_m
     index = np.full(ok.shape, -1, np.int64)
     index[ok] = np.arange(int(ok.sum()))
     ii, jj = np.nonzero(ok)
@@ -361,7 +385,8 @@ def plan_route(grid: OccupancyGrid, start_xy: Sequence[float], goal_xy: Sequence
                prefer_clearance_m: float | None = None, centre_weight: float = 2.0
                ) -> np.ndarray:
     """(N, 2) waypoints from ``start_xy`` to ``goal_xy`` [m]: the route after the start, its last
-    point the goal, each straight leg (the first from the start) clear by ``clearance_m``.
+    point the goal, each straight leg (the first from the start) clear by ``clearance_m``
+    (as :func:`line_of_sight` measures it).
 
     Args:
         grid: the floor.
