@@ -23,11 +23,13 @@ occupied. Shape letters: H rows, W columns, N points.
 Planning is Dijkstra's algorithm (``scipy.sparse.csgraph.dijkstra``: A* with a zero heuristic;
 scipy has no A* and networkx's pure-Python A* is ~100x slower on a 10^5-node grid) on a coarse
 lattice of the fine grid's cells (one every ``plan_resolution_m``), 8-connected through cells
-clear by ``clearance_m`` plus most of a lattice step (so the steps between them are clear); each step costs its length times ``1 + centre_weight * shortfall``
+clear by ``clearance_m`` plus most of a lattice step (so the steps between them are clear);
+each step costs its length times ``1 + centre_weight * shortfall``
 where ``shortfall`` (0..1) is how far the cell's clearance falls below ``prefer_clearance_m``,
 so routes keep to the middle of aisles rather than graze rack corners, as a warehouse's planner
 would. The lattice path is then simplified by line of sight on the fine grid: from each kept
-point, the farthest later path point that a straight segment clear by ``clearance_m`` reaches.
+point, the farthest later path point that a straight segment reaches keeping ``clearance_m``
+and as much clearance as the path kept on the way (up to ``prefer_clearance_m``).
 """
 
 from __future__ import annotations
@@ -274,16 +276,21 @@ def _clear_mask(grid: OccupancyGrid, clearance_m: float) -> np.ndarray:
     return grid._cache[key]
 
 
-def _clear_segments(clear: np.ndarray, ua: np.ndarray, ub: np.ndarray) -> np.ndarray:
+def _clear_segments(clear: np.ndarray, ua: np.ndarray, ub: np.ndarray,
+                    need: np.ndarray | None = None) -> np.ndarray:
     """(...) bool: the grid-frame segments ua -> ub (..., 2) [cells] pass through ``clear``
-    cells only (the grid's outside is not clear)."""
+    cells only (the grid's outside is not clear). With ``need`` (...), ``clear`` is the
+    clearance [m] and segment k needs at least ``need[k]`` of it in every cell."""
     shape = ua.shape[:-1]
     a2, b2 = ua.reshape(-1, 2), ub.reshape(-1, 2)
-    out = np.array([_clear_segment(clear, a, b) for a, b in zip(a2, b2, strict=True)], bool)
+    levels = [None] * len(a2) if need is None else np.broadcast_to(need, shape).ravel()
+    out = np.array([_clear_segment(clear, a, b, n) for a, b, n in zip(a2, b2, levels,
+                                                                       strict=True)], bool)
     return out.reshape(shape)
 
 
-def _clear_segment(clear: np.ndarray, ua: np.ndarray, ub: np.ndarray) -> bool:
+def _clear_segment(clear: np.ndarray, ua: np.ndarray, ub: np.ndarray,
+                   need: float | None = None) -> bool:
     """Every cell one grid-frame segment [cells] passes through is clear: the segment is cut
     where it crosses a grid line, and the midpoint of each piece (and each end) names a cell."""
     d = ub - ua
@@ -299,7 +306,8 @@ def _clear_segment(clear: np.ndarray, ua: np.ndarray, ub: np.ndarray) -> bool:
     col, row = np.floor(pts[:, 0]).astype(np.int64), np.floor(pts[:, 1]).astype(np.int64)
     h, w = clear.shape
     inside = (row >= 0) & (row < h) & (col >= 0) & (col < w)
-    return bool(np.all(inside & clear[np.clip(row, 0, h - 1), np.clip(col, 0, w - 1)]))
+    cells = clear[np.clip(row, 0, h - 1), np.clip(col, 0, w - 1)]
+    return bool(np.all(inside & (cells if need is None else cells >= need)))
 
 
 @dataclass(frozen=True)
@@ -432,23 +440,31 @@ def plan_route(grid: OccupancyGrid, start_xy: Sequence[float], goal_xy: Sequence
         nodes.append(int(pred[nodes[-1]]))
     path = np.concatenate([start[None], grid.cell_to_world(lattice.cells[nodes[::-1]]),
                            goal[None]])  # (P, 2)
-    return _simplify(grid, path, clearance_m)[1:]
+    return _simplify(grid, path, clearance_m, prefer)[1:]
 
 
 def _simplify(grid: OccupancyGrid, path: np.ndarray, clearance_m: float,
-              chunk: int = 32) -> np.ndarray:
+              prefer_clearance_m: float, chunk: int = 32) -> np.ndarray:
     """Line-of-sight simplification: from each kept point, go on along the path while the
     straight segment from it stays clear; keep the last point so reached (a lattice step is
-    always kept, so this terminates). Candidates are tested ``chunk`` at a time."""
-    clear = _clear_mask(grid, clearance_m)
+    always kept, so this terminates). A shortcut must keep the clearance the path itself kept
+    on the way it replaces (up to ``prefer_clearance_m``, and never less than
+    ``clearance_m``), so that simplifying does not pull a route in to graze the corners the
+    planner kept it away from. Candidates are tested ``chunk`` at a time."""
+    clear = grid.clearance_m()
     uv = grid.world_to_local(path) / grid.resolution_m  # (P, 2) [cells]
+    # Clearance of the path at its points, one cell's worth of slack for the quantisation.
+    along = np.minimum(grid.clearance_at(path) - grid.resolution_m, prefer_clearance_m)
     kept = [0]
     i, last = 0, len(path) - 1
     while i < last:
         j = i + 1
         while j < last:
-            cand = uv[j + 1:min(j + 1 + chunk, last + 1)]
-            ok = _clear_segments(clear, np.broadcast_to(uv[i], cand.shape), cand)
+            hi = min(j + 1 + chunk, last + 1)
+            cand = uv[j + 1:hi]
+            # The least clearance the path keeps from i to each candidate.
+            need = np.maximum(np.minimum.accumulate(along[i:hi])[j + 1 - i:], clearance_m)
+            ok = _clear_segments(clear, np.broadcast_to(uv[i], cand.shape), cand, need)
             if ok.all():
                 j += len(cand)
                 continue
