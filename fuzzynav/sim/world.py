@@ -30,8 +30,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, fields, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from fuzzynav.sim.planning import OccupancyGrid
 
 __all__ = [
     "KIND_CONSTANT_VELOCITY",
@@ -98,6 +102,9 @@ class World:
     start_pose: np.ndarray  # (B, 3) x [m], y [m], theta [rad]
     waypoints: np.ndarray  # (B, W, 2) route; waypoint n_waypoints - 1 is the goal [m]
     n_waypoints: np.ndarray  # (B,) int >= 1
+    # A floor map every episode of the batch shares, seen by the lidar and the contact check
+    # besides the walls (fuzzynav.sim.gridcast); None: walls only.
+    grid: OccupancyGrid | None = None
 
     @property
     def batch(self) -> int:
@@ -135,6 +142,10 @@ def stack_worlds(worlds: Sequence[World]) -> World:
     k = max(w.obstacles.valid.shape[1] for w in worlds)
     p = max(w.obstacles.patrol_xy.shape[2] for w in worlds)
     n_w = max(w.waypoints.shape[1] for w in worlds)
+    grids = {id(w.grid): w.grid for w in worlds}
+    if len(grids) > 1:
+        raise ValueError("stack_worlds: episodes on different maps (or with and without one) "
+                         "cannot share a batch")
     obstacle_fields = {}
     for f in fields(Obstacles):
         parts = []
@@ -151,6 +162,7 @@ def stack_worlds(worlds: Sequence[World]) -> World:
         start_pose=np.concatenate([w.start_pose for w in worlds]),
         waypoints=np.concatenate([_pad_route(w, n_w) for w in worlds]),
         n_waypoints=np.concatenate([w.n_waypoints for w in worlds]),
+        grid=worlds[0].grid,
     )
 
 
