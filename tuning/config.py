@@ -352,9 +352,10 @@ class TuneConfig:
 def config_from_data(data: Any, base_dir: Path | None = None) -> TuneConfig:
     """Validate plain data (a parsed YAML document) into a :class:`TuneConfig`.
 
-    A relative ``controller.start`` path is taken relative to ``base_dir`` (the config's folder).
+    A relative ``controller.start`` path, and a generator's relative ``map`` path (the ``map``
+    generator's map_server YAML), are taken relative to ``base_dir`` (the config's folder).
     """
-    config = from_data(TuneConfig, data, "")
+    config = from_data(TuneConfig, _maps_relative_to(data, base_dir), "")
     start = config.controller.start
     if start != "paper":
         path = Path(start)
@@ -364,6 +365,20 @@ def config_from_data(data: Any, base_dir: Path | None = None) -> TuneConfig:
             raise ConfigError(f"controller.start: no such file {str(path)!r}")
         config = dataclasses.replace(config, controller=ControllerConfig(start=str(path)))
     return config
+
+
+def _maps_relative_to(data: Any, base_dir: Path | None) -> Any:
+    """``data`` with each generator's relative ``map`` path made relative to ``base_dir``."""
+    generators = (data.get("scenarios") or {}).get("generators") if isinstance(data, dict) else None
+    if base_dir is None or not isinstance(generators, list):
+        return data
+    fixed = []
+    for g in generators:
+        if isinstance(g, dict) and isinstance(g.get("map"), str) and not Path(
+                g["map"]).is_absolute():
+            g = {**g, "map": str(base_dir / g["map"])}
+        fixed.append(g)
+    return {**data, "scenarios": {**data["scenarios"], "generators": fixed}}
 
 
 def load_config(path: str | Path, overrides: dict[str, Any] | None = None) -> TuneConfig:

@@ -11,6 +11,7 @@ whose sizes and counts are ranges drawn per scenario: ``aisles`` (a warehouse of
 aisles, cross aisles and pillars), ``hall`` (an open hall), ``corridor`` (doors, head-on
 traffic) and ``clutter`` (boxes and cylinders). Their movers' behaviours are in
 ``fuzzynav.sim.scenarios._movers``.
+``map`` reads a ROS map_server map of the user's floor (``floor_map``).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from fuzzynav.sim.scenarios._build import ObstacleSpec, episode, validate_episod
 from fuzzynav.sim.scenarios._movers import BEHAVIOURS, NON_YIELDING, MoverMix
 from fuzzynav.sim.scenarios.aisles import AislesParams, generate_aisles
 from fuzzynav.sim.scenarios.corridor import CorridorParams, generate_corridor
+from fuzzynav.sim.scenarios.floor_map import MapParams, generate_map
 from fuzzynav.sim.scenarios.hall import ClutterParams, HallParams, generate_clutter, generate_hall
 from fuzzynav.sim.scenarios.library import LibraryParams, generate_library
 from fuzzynav.sim.scenarios.paper import (
@@ -46,6 +48,7 @@ __all__ = [
     "HallParams",
     "MoverMix",
     "LibraryParams",
+    "MapParams",
     "ObstacleSpec",
     "PaperParams",
     "Scenario",
@@ -100,3 +103,4 @@ register_scenario("aisles", AislesParams, generate_aisles)
 register_scenario("hall", HallParams, generate_hall)
 register_scenario("corridor", CorridorParams, generate_corridor)
 register_scenario("clutter", ClutterParams, generate_clutter)
+register_scenario("map", MapParams, generate_map)
