@@ -2,6 +2,7 @@
 
     fuzzynav simulate paper_b --out fig7b.png
     fuzzynav simulate warehouse --controller results/warehouse/controller.json --seed 3 --gif
+    fuzzynav simulate configs/floor.yaml --controller results/floor/controller.json
 
 The picture is the paper's Fig. 7: the robot's path coloured by the active controller, the
 obstacles' paths, and the zones where the controller switched.
@@ -19,8 +20,9 @@ HELP = "Drive a controller through a scenario and draw it (like the paper's Fig.
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "scenario", help="a registered scenario: paper_a, paper_b, paper_c, warehouse, library, "
-                         "aisles, hall, corridor, clutter"
+        "scenario", help="a registered scenario (paper_a, paper_b, paper_c, warehouse, library, "
+        "aisles, hall, corridor, clutter, map), or a tuning config (.yaml) whose first "
+        "generator is used, e.g. configs/floor.yaml"
     )
     parser.add_argument(
         "--controller",
@@ -44,12 +46,11 @@ def run(args: argparse.Namespace) -> int:
     from fuzzynav.runtime import perception_params
     from fuzzynav.sim.policies import navigator_policy
     from fuzzynav.sim.rollout import RolloutConfig, rollout
-    from fuzzynav.sim.scenarios import get_scenario
-
     try:
-        scenario = get_scenario(args.scenario)
-    except KeyError as exc:
-        print(f"fuzzynav simulate: {exc.args[0]}", file=sys.stderr)
+        scenario, scenario_params = _scenario(args.scenario)
+    except (KeyError, ValueError, OSError) as exc:
+        message = exc.args[0] if isinstance(exc, KeyError) else str(exc)
+        print(f"fuzzynav simulate: {message}", file=sys.stderr)
         return 2
     config = RolloutConfig(max_time_s=args.max_time, record=True)
     if args.controller is None:
@@ -85,14 +86,14 @@ def run(args: argparse.Namespace) -> int:
             obstacle_speed_max_mps=n.obstacle_speed_max_mps,
         )
         name = args.controller.name
-    world = scenario.generate(scenario.params_type(), 1, np.random.default_rng(args.seed))
+    world = scenario.generate(scenario_params, 1, np.random.default_rng(args.seed))
     result = rollout(world, navigator_policy(nav), config, rng=args.seed)
     m = result.metrics
     outcome = "arrived" if m.arrived[0] else "collided" if m.collided[0] else "timed out"
     title = (
         f"{args.scenario} (seed {args.seed}), {name}: {outcome}, path ratio {m.path_ratio[0]:.2f}"
     )
-    out = args.out or Path(f"{args.scenario}.png")
+    out = args.out or Path(f"{Path(args.scenario).stem}.png")
     plot_episode(world, result.trajectory, 0, out, zones=zones, title=title)
     print(f"{title}\nwrote {out}")
     if args.gif:
@@ -100,3 +101,16 @@ def run(args: argparse.Namespace) -> int:
         animate_episode(world, result.trajectory, gif)
         print(f"wrote {gif}")
     return 0
+
+
+def _scenario(name: str):
+    """A registered scenario and its default params, or a config file's first generator."""
+    from fuzzynav.sim.scenarios import get_scenario
+
+    if not name.endswith((".yaml", ".yml")):
+        scenario = get_scenario(name)
+        return scenario, scenario.params_type()
+    from tuning.config import load_config
+
+    generator = load_config(name).scenarios.generators[0]
+    return get_scenario(generator.type), generator.params

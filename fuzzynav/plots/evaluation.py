@@ -13,6 +13,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from fuzzynav.plots.floor import draw_map
 from fuzzynav.sim.rollout import Trajectory  # noqa: E402
 from fuzzynav.sim.world import World  # noqa: E402
 
@@ -39,6 +40,8 @@ def _success_panel(ax, table: list[dict[str, Any]], axis: str, xlabel: str) -> N
 
 
 def _draw_episode(ax, world: World, trajectory: Trajectory, b: int) -> None:
+    if world.grid is not None:
+        draw_map(ax, world.grid)
     for s in np.flatnonzero(world.wall_valid[b]):
         (x0, y0), (x1, y1) = world.walls[b, s]
         ax.plot([x0, x1], [y0, y1], color="k", lw=0.8)

@@ -20,6 +20,7 @@ from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
 from fuzzynav.controllers.navigator import MODE_NAMES, MODE_OAFLC, MODE_TFLC  # noqa: E402
+from fuzzynav.plots.floor import draw_map
 from fuzzynav.sim.rollout import Trajectory  # noqa: E402
 from fuzzynav.sim.world import World  # noqa: E402
 
@@ -72,6 +73,8 @@ def plot_episode(world: World, trajectory: Trajectory, episode: int = 0,
     """Draw one episode; save it as a PNG at ``path`` if given. Returns the Figure."""
     b = episode
     fig, ax = plt.subplots(figsize=(7, 6))
+    if world.grid is not None:
+        draw_map(ax, world.grid)
     for s in np.flatnonzero(world.wall_valid[b]):
         (x0, y0), (x1, y1) = world.walls[b, s]
         ax.plot([x0, x1], [y0, y1], color="k", lw=1.5)
