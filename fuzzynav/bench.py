@@ -7,7 +7,9 @@
    policy, for each simulator backend (``fuzzynav.sim.bench.bench_closed_loop``);
 3. the wall time of one tuning generation on the real warehouse objective with 1 and 2
    processes (``tuning.parallel.benchmark_generation``), at a small size;
-4. the deployable runtime's time per step on a 400-beam scan (``fuzzynav.runtime``).
+4. the deployable runtime's time per step on a 400-beam scan (``fuzzynav.runtime``);
+5. a floor map (``fuzzynav.sim.map_bench``): a 400-beam scan on a 30 x 30 m map at 5 cm by the
+   grid march and by the segment caster, and the closed loop on that map beside the warehouse.
 
 Numerical thread pools are pinned to one thread when this module is imported, which the
 ``fuzzynav`` command does before numpy loads; the result records the setting and whether it
@@ -55,6 +57,8 @@ class BenchSizes:
     max_time_s: float  # episode length in the tuning generation [s]
     generation_repeats: int  # timed generations per n_jobs, the fastest counts
     runtime_steps: int  # runtime steps timed
+    map_size_m: float = 30.0  # side of the square floor map [m]
+    map_batch: int = 64  # episodes (scans) of the floor-map rows
 
 
 QUICK = BenchSizes(fis_n=50_000, fis_repeats=3, skfuzzy_n=300, loop_n=300,
@@ -142,6 +146,19 @@ def _runtime(s: BenchSizes) -> dict[str, Any]:
             "median_ms": float(np.median(ms)), "p99_ms": float(np.percentile(ms, 99))}
 
 
+def _floor_map(s: BenchSizes) -> dict[str, Any]:
+    from fuzzynav.sim.map_bench import bench_map_cast, bench_map_closed_loop
+    from fuzzynav.sim.policies import navigator_policy
+
+    navigator = _paper_file().navigator()
+    cast = bench_map_cast(batch=s.map_batch, n_beams=s.n_beams, repeats=s.fis_repeats,
+                          size_m=s.map_size_m)
+    loop = bench_map_closed_loop(lambda batch, backend: navigator_policy(navigator, backend),
+                                 batch=s.map_batch, n_steps=s.sim_steps, n_beams=s.n_beams,
+                                 size_m=s.map_size_m)
+    return {"cast": cast, "closed_loop": loop}
+
+
 def run_bench(sizes: BenchSizes = FULL, progress: bool = True) -> dict[str, Any]:
     """Every measurement in one run; the headline keys first, the details after."""
     def say(message: str) -> None:
@@ -157,6 +174,8 @@ def run_bench(sizes: BenchSizes = FULL, progress: bool = True) -> dict[str, Any]
     generation = _generation(sizes)
     say("runtime ...")
     runtime = _runtime(sizes)
+    say("floor map ...")
+    floor = _floor_map(sizes)
     backend, best = max(loop["backends"].items(),
                         key=lambda item: item[1]["best"]["robot_steps_per_s"])
     return {
@@ -179,6 +198,7 @@ def run_bench(sizes: BenchSizes = FULL, progress: bool = True) -> dict[str, Any]
         "closed_loop": loop,
         "generation": generation,
         "runtime": runtime,
+        "floor_map": floor,
     }
 
 
@@ -196,6 +216,17 @@ def format_bench(r: dict[str, Any]) -> str:
         (f"runtime step, {r['runtime']['n_beams']} beams", f"{r['runtime_step_ms']:.2f} ms",
          f"p99 {r['runtime']['p99_ms']:.2f} ms"),
     ]
+    if "floor_map" in r:
+        c, f = r["floor_map"]["cast"], r["floor_map"]["closed_loop"]
+        rows += [
+            (f"map scan, {c['n_beams']} beams, {c['map_pixels'][0]} x {c['map_pixels'][1]} px, "
+             "CPU", f"{c['segments_us_per_scan']:.0f} us (segments)",
+             f"grid march {c['grid_march_us_per_scan']:.0f} us"),
+            (f"closed loop on the map (B={f['batch']}), CPU",
+             f"{f['map_robot_steps_per_s']:,.0f} steps/s",
+             f"warehouse {f['warehouse_robot_steps_per_s']:,.0f} "
+             f"(x{f['map_over_warehouse']:.2f})"),
+        ]
     lines = [f"{'measurement':<52} {'fuzzynav':>20}   reference"]
     lines += [f"{a:<52} {b:>20}   {c}" for a, b, c in rows]
     m = r["machine"]

@@ -12,7 +12,8 @@ KEYS = ("fis_evals_per_s", "skfuzzy_evals_per_s", "closed_loop_steps_per_s",
 
 TINY = bench.BenchSizes(fis_n=500, fis_repeats=1, skfuzzy_n=20, loop_n=20, batch_sizes=(2, 4),
                         sim_steps=2, loop_episodes=1, n_beams=32, n_moving=2, population=4,
-                        scenarios=2, max_time_s=0.3, generation_repeats=1, runtime_steps=3)
+                        scenarios=2, max_time_s=0.3, generation_repeats=1, runtime_steps=3,
+                        map_size_m=8.0, map_batch=2)
 
 
 def test_bench_quick_json_has_the_keys(monkeypatch, capsys) -> None:
@@ -24,3 +25,7 @@ def test_bench_quick_json_has_the_keys(monkeypatch, capsys) -> None:
     assert result["sizes"]["n_beams"] == 32
     assert "threads_env" in result["machine"]
     assert bench.format_bench(result).count("\n") >= 4
+    cast = result["floor_map"]["cast"]
+    assert cast["grid_march_us_per_scan"] > 0 and cast["segments_us_per_scan"] > 0
+    assert result["floor_map"]["closed_loop"]["map_over_warehouse"] > 0
+    assert "grid march" in bench.format_bench(result)

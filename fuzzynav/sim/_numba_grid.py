@@ -11,45 +11,60 @@ __all__ = ["clearance", "march"]
 
 
 @numba.njit(cache=True, error_model="numpy")
-def march(occupied: np.ndarray, local: np.ndarray, heading: np.ndarray, angles: np.ndarray,
-          limit: float, out: np.ndarray) -> None:
+def march(occupied: np.ndarray, free_cells: np.ndarray, local: np.ndarray, heading: np.ndarray,
+          angles: np.ndarray, limit: float, out: np.ndarray) -> None:
     """out[b, r] = cells along beam r of sensor b to its first occupied cell, inf beyond
-    ``limit``; ``local`` (B, 2) the sensors in grid cells, ``heading`` (B,) in the grid frame."""
+    ``limit``; ``local`` (B, 2) the sensors in grid cells, ``heading`` (B,) in the grid frame.
+
+    ``free_cells`` (H, W) is a lower bound of the distance [cells] from anywhere in a cell to
+    the nearest occupied cell: where it is 2 or more the beam jumps that far at once (nothing
+    can be hit on the way: sphere tracing), then steps cell by cell again (Amanatides & Woo)
+    near obstacles, so the range is the exact distance to the edge of the first occupied cell
+    either way.
+    """
     h, w = occupied.shape
     for b in range(local.shape[0]):
-        u, v = local[b, 0], local[b, 1]
-        i0, j0 = math.floor(v), math.floor(u)
         for r in range(angles.shape[0]):
             a = heading[b] + angles[r]
             dx, dy = math.cos(a), math.sin(a)
-            step_j = 1 if dx > 0 else -1
-            step_i = 1 if dy > 0 else -1
-            # Distance along the beam to the next column (row) edge, and between edges.
-            if dx != 0:
-                tx = ((j0 + 1 - u) if dx > 0 else (j0 - u)) / dx
-                dtx = abs(1.0 / dx)
-            else:
-                tx, dtx = math.inf, math.inf
-            if dy != 0:
-                ty = ((i0 + 1 - v) if dy > 0 else (i0 - v)) / dy
-                dty = abs(1.0 / dy)
-            else:
-                ty, dty = math.inf, math.inf
-            i, j, t = i0, j0, 0.0
-            result = math.inf
-            while t <= limit:
-                if i < 0 or i >= h or j < 0 or j >= w or occupied[i, j]:
-                    result = t
-                    break
-                if tx < ty:
-                    t = tx
-                    j += step_j
-                    tx += dtx  # rounding drifts by ~1e-16 cells per step
-                else:
-                    t = ty
-                    i += step_i
-                    ty += dty
-            out[b, r] = result
+            out[b, r] = _march_beam(occupied, free_cells, local[b, 0], local[b, 1], dx, dy,
+                                    limit, h, w)
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _march_beam(occupied, free_cells, u, v, dx, dy, limit, h, w) -> float:
+    step_j = 1 if dx > 0 else -1
+    step_i = 1 if dy > 0 else -1
+    dtx = abs(1.0 / dx) if dx != 0 else math.inf
+    dty = abs(1.0 / dy) if dy != 0 else math.inf
+    t = 0.0
+    restart = True
+    i = j = 0
+    tx = ty = 0.0
+    while t <= limit:
+        if restart:
+            # (Re)start the traversal at the point t along the beam.
+            pu, pv = u + t * dx, v + t * dy
+            i, j = math.floor(pv), math.floor(pu)
+            tx = t + ((j + 1 - pu) if dx > 0 else (j - pu)) / dx if dx != 0 else math.inf
+            ty = t + ((i + 1 - pv) if dy > 0 else (i - pv)) / dy if dy != 0 else math.inf
+            restart = False
+        if i < 0 or i >= h or j < 0 or j >= w or occupied[i, j]:
+            return t
+        jump = free_cells[i, j]
+        if jump >= 2:
+            t += jump - 1.0  # well inside the free disc around this cell: skip ahead
+            restart = True
+            continue
+        if tx < ty:
+            t = tx
+            j += step_j
+            tx += dtx
+        else:
+            t = ty
+            i += step_i
+            ty += dty
+    return math.inf
 
 
 @numba.njit(cache=True, inline="always")

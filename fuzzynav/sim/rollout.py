@@ -3,8 +3,7 @@
 Controller parameters are per episode (the policy closes over them), so one rollout evaluates a
 population x scenarios batch. Each control period of length T_s, for every running episode:
 
-1. the lidar scans from the TRUE pose among the obstacles at time t (and the cells of the
-   world's map, if it has one: ``fuzzynav.sim.gridcast``);
+1. the lidar scans from the TRUE pose among the obstacles at time t;
 2. perception updates its tracks from the scan with the ESTIMATED pose;
 3. the route advances on the estimated pose (``advance_waypoints``); reaching the goal ends the
    episode here, at time t;
@@ -40,7 +39,6 @@ from fuzzynav.controllers.obstacles import ObstacleEstimates
 from fuzzynav.controllers.waypoints import advance_waypoints
 from fuzzynav.robot import LidarParams, RobotParams
 from fuzzynav.sim.backend import BACKENDS
-from fuzzynav.sim.gridcast import map_clearance, sense_on_map
 from fuzzynav.sim.kinematics import (
     EncoderState,
     arc_step,
@@ -199,8 +197,8 @@ def init_state(config: RolloutConfig, world: World) -> SimState:
     """The state at t = 0: at rest at the start pose, the estimate exact, no tracks."""
     b = world.batch
     obstacles = obstacle_state(world.obstacles, 0.0, config.backend)
-    gap = _clearance(world, obstacles, world.start_pose[:, :2], config.robot.radius_m,
-                     config.backend)
+    gap = clearance(world, obstacles, world.start_pose[:, :2], config.robot.radius_m,
+                    config.backend)
     metrics = MetricsState.start(gap)
     end = np.where(config.end_on_collision & (gap <= 0), END_COLLISION, END_RUNNING)
     return SimState(
@@ -229,12 +227,9 @@ def step(config: RolloutConfig, world: World, state: SimState, policy: Policy,
     running = state.running
     obs_now = state.obstacles
     angles = beam_angles(config.lidar)
-    args = (state.pose, angles, world.walls, world.wall_valid, obs_now.centre_xy,
-            obs_now.radius_m, obs_now.active, rng if config.sensor_noise else None)
-    if world.grid is None:
-        ranges = sense(config.lidar, *args, backend=config.backend)  # 1. (B, R)
-    else:
-        ranges = sense_on_map(config.lidar, world.grid, *args, backend=config.backend)
+    ranges = sense(config.lidar, state.pose, angles, world.walls, world.wall_valid,
+                   obs_now.centre_xy, obs_now.radius_m, obs_now.active,
+                   rng if config.sensor_noise else None, backend=config.backend)  # 1. (B, R)
     seen_pose = state.pose if config.oracle else state.est_pose
     tracks, perceived = perceive(config.perception, state.tracks, ranges, angles, seen_pose, t,
                                  backend=config.backend)
@@ -284,7 +279,7 @@ def step(config: RolloutConfig, world: World, state: SimState, policy: Policy,
         if blocked.any():
             delay = delay + np.where(blocked, dt, 0.0)
             obs_next = replace(obs_next, active=obs_next.active & ~blocked)
-    gap = _clearance(world, obs_next, pose[:, :2], robot.radius_m, config.backend)
+    gap = clearance(world, obs_next, pose[:, :2], robot.radius_m, config.backend)
     moved = np.hypot(pose[:, 0] - state.pose[:, 0], pose[:, 1] - state.pose[:, 1])
     v = 0.5 * (ground[:, 0] + ground[:, 1]) / dt  # true forward speed [m/s]
     omega = (ground[:, 1] - ground[:, 0]) / (robot.track_width_m * dt)  # [rad/s]
@@ -307,15 +302,6 @@ def step(config: RolloutConfig, world: World, state: SimState, policy: Policy,
         metrics=metrics,
     )
     return new, obs, action
-
-
-def _clearance(world: World, obstacles: ObstacleState, xy: np.ndarray, robot_radius_m: float,
-               backend: str | None) -> np.ndarray:
-    """(B,) ``fuzzynav.sim.metrics.clearance``, and the map's cells when the world has one."""
-    gap = clearance(world, obstacles, xy, robot_radius_m, backend)
-    if world.grid is None:
-        return gap
-    return np.minimum(gap, map_clearance(world.grid, xy, backend) - robot_radius_m)
 
 
 def _delayed(obstacles: Obstacles, delay_s: np.ndarray) -> Obstacles:

@@ -102,8 +102,8 @@ class World:
     start_pose: np.ndarray  # (B, 3) x [m], y [m], theta [rad]
     waypoints: np.ndarray  # (B, W, 2) route; waypoint n_waypoints - 1 is the goal [m]
     n_waypoints: np.ndarray  # (B,) int >= 1
-    # A floor map every episode of the batch shares, seen by the lidar and the contact check
-    # besides the walls (fuzzynav.sim.gridcast); None: walls only.
+    # The floor map the walls were taken from, shared by the batch (the walls hold its cell
+    # edges, fuzzynav.sim.gridcast.grid_segments); for pictures and planners. None: no map.
     grid: OccupancyGrid | None = None
 
     @property
@@ -143,9 +143,6 @@ def stack_worlds(worlds: Sequence[World]) -> World:
     p = max(w.obstacles.patrol_xy.shape[2] for w in worlds)
     n_w = max(w.waypoints.shape[1] for w in worlds)
     grids = {id(w.grid): w.grid for w in worlds}
-    if len(grids) > 1:
-        raise ValueError("stack_worlds: episodes on different maps (or with and without one) "
-                         "cannot share a batch")
     obstacle_fields = {}
     for f in fields(Obstacles):
         parts = []
@@ -162,7 +159,7 @@ def stack_worlds(worlds: Sequence[World]) -> World:
         start_pose=np.concatenate([w.start_pose for w in worlds]),
         waypoints=np.concatenate([_pad_route(w, n_w) for w in worlds]),
         n_waypoints=np.concatenate([w.n_waypoints for w in worlds]),
-        grid=worlds[0].grid,
+        grid=worlds[0].grid if len(grids) == 1 else None,  # one map for all, or none
     )
 
 

@@ -1,7 +1,8 @@
 """Episodes on the user's own floor: a ROS map_server map, planned routes, movers in free space.
 
-The map (``fuzzynav.sim.maps``) is the world's :attr:`~fuzzynav.sim.world.World.grid`: the lidar
-and the contact check see its cells (``fuzzynav.sim.gridcast``). Routes and movers are placed
+The map (``fuzzynav.sim.maps``) is the world's :attr:`~fuzzynav.sim.world.World.grid`, and its
+cell edges are the world's walls (``fuzzynav.sim.gridcast.grid_segments``): the lidar and the
+contact check see the map cell for cell. Routes and movers are placed
 on it with ``fuzzynav.sim.planning``:
 
 - the robot's route: one of the user's ``routes`` (lists of named ``stations``), or, without
@@ -37,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from fuzzynav.sim.gridcast import cached_segments
 from fuzzynav.sim.maps import MapError, MapOptions, load_map
 from fuzzynav.sim.planning import (
     NoRouteError,
@@ -436,7 +438,8 @@ def _one(p: MapParams, grid: OccupancyGrid, routes, rng: np.random.Generator) ->
     obstacles += _pallets(p, grid, route, rng)
     one = episode(np.zeros((0, 4)), obstacles, (*start, heading), waypoints,
                   (-1.0, -1.0, 1.0, 1.0))
-    world = replace(one, walls=np.zeros((1, 0, 2, 2)), wall_valid=np.zeros((1, 0), bool),
+    walls = cached_segments(grid)  # the map's cell edges (fuzzynav.sim.gridcast)
+    world = replace(one, walls=walls[None], wall_valid=np.ones((1, len(walls)), bool),
                     grid=grid)
     validate_episode(world, p.robot_radius_m)
     _check_route(grid, route, p.route_clearance_m)
