@@ -31,3 +31,18 @@ def test_unknown_scenario_and_bad_file_are_clear_errors(tmp_path, capsys):
     bad.write_text("{}")
     assert main(["simulate", "paper_a", "--controller", str(bad)]) == 2
     assert "format" in capsys.readouterr().err
+
+
+def test_simulate_a_map_config_draws_the_map(tmp_path, capsys):
+    config = tmp_path / "floor.yaml"
+    config.write_text("name: f\nscenarios:\n  generators:\n    - type: map\n"
+                      "      n_people: 0\n      n_forklifts: 0\n      n_pallets: 0\n")
+    out = tmp_path / "f.png"
+    assert main(["simulate", str(config), "--max-time", "2", "--out", str(out)]) == 0
+    assert out.stat().st_size > 10_000
+    assert "floor.yaml (seed 0), paper baseline" in capsys.readouterr().out
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: f\nscenarios:\n  generators:\n    - type: map\n"
+                   "      map: nowhere.yaml\n")
+    assert main(["simulate", str(bad)]) == 2
+    assert "no such file" in capsys.readouterr().err
