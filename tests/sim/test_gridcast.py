@@ -106,3 +106,24 @@ def test_map_clearance_equals_the_loop(backend):
     # Inside an occupied cell: zero.
     cell = np.argwhere(grid.occupied)[0]
     assert map_clearance(grid, grid.cell_to_world(cell)[None], backend=backend)[0] == 0.0
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_march_equals_the_segments_on_the_shipped_floor_map(backend):
+    from fuzzynav.sim.maps import MapOptions, load_map
+
+    grid = load_map("configs/maps/floor.yaml", MapOptions(speck_max_cells=2))
+    pose = _poses(grid, 4, seed=7)
+    angles = np.arange(90) * (2 * np.pi / 90) + 0.0071
+    marched = march_rays(grid, pose, angles, 12.0, backend=backend)
+    segs = grid_segments(grid)
+    exact = cast_rays(pose, angles, np.broadcast_to(segs[None], (4, *segs.shape)),
+                      np.ones((4, len(segs)), bool), np.zeros((4, 0, 2)), np.zeros((4, 0)),
+                      np.zeros((4, 0), bool), backend="numpy")
+    exact = np.where(exact <= 12.0, exact, np.inf)
+    finite = np.isfinite(exact)
+    assert np.array_equal(np.isfinite(marched), finite) and finite.mean() > 0.9
+    assert np.max(np.abs(marched[finite] - exact[finite])) < 1e-9
+    x, y, th = pose[0]
+    loop = np.array([march_rays_loop(grid, x, y, th + a, 12.0) for a in angles])
+    assert np.max(np.abs(loop[finite[0]] - marched[0][finite[0]])) < 1e-9
