@@ -52,4 +52,6 @@ search:
   n_validate: 0
   mean_windows: [1, 5, 15]
   seed: 0
+simulation:
+  max_time_s: 120.0            # routes run 14-26 m here; 90 s timed the longest ones out
 n_jobs: 2

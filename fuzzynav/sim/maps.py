@@ -38,7 +38,6 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from scipy import ndimage
 
 from fuzzynav.sim.planning import OccupancyGrid
 
@@ -269,6 +268,8 @@ def clean_occupancy(occupied: np.ndarray, resolution_m: float, speck_max_cells: 
     then gaps up to ``close_gaps_m`` wide closed (a morphological closing with a square, which
     joins even one-cell-thin dotted lines, as a disc would not), so a dotted rack front reads
     as one face. Closing never frees a cell."""
+    from scipy import ndimage  # only maps need it; the simulator imports without scipy
+
     out = np.asarray(occupied, bool).copy()
     if speck_max_cells > 0:
         labels, n = ndimage.label(out, structure=np.ones((3, 3), bool))

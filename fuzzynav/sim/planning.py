@@ -36,10 +36,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
-from scipy import ndimage, sparse
-from scipy.sparse import csgraph
+
+# scipy (distance transform, sparse graphs, Dijkstra) is imported where it is used: the
+# simulator imports without it, and only maps and routes need it.
 
 __all__ = [
     "NoRouteError",
@@ -135,6 +137,8 @@ class OccupancyGrid:
         occupied cell is at most half a diagonal nearer, which is subtracted.
         """
         if "clearance" not in self._cache:
+            from scipy import ndimage
+
             padded = np.pad(~self.occupied, 1, constant_values=False)  # outside: occupied
             edt = ndimage.distance_transform_edt(padded)[1:-1, 1:-1] * self.resolution_m
             self._cache["clearance"] = np.where(
@@ -317,11 +321,13 @@ class _Lattice:
     cells: np.ndarray  # (L, 2) fine (row, col) of each lattice node
     index: np.ndarray  # (h, w) node id of each lattice position, -1 where blocked
     stride: int  # fine cells between lattice nodes
-    graph: sparse.csr_matrix  # (L, L) step costs
+    graph: Any  # (L, L) scipy.sparse.csr_matrix of step costs
 
 
 def _lattice(grid: OccupancyGrid, clearance_m: float, plan_resolution_m: float,
              prefer_clearance_m: float, centre_weight: float) -> _Lattice:
+    from scipy import sparse
+
     key = ("lattice", float(clearance_m), float(plan_resolution_m), float(prefer_clearance_m),
            float(centre_weight))
     if key in grid._cache:
@@ -426,6 +432,8 @@ def plan_route(grid: OccupancyGrid, start_xy: Sequence[float], goal_xy: Sequence
     if s < 0 or g < 0:
         which = "start" if s < 0 else "goal"
         raise NoRouteError(f"the {which} is cut off from the free space of the map")
+    from scipy.sparse import csgraph
+
     # Search out to a cost that covers any sensible detour first (most routes), then all of it.
     detour = (1.0 + centre_weight) * (2.0 * float(np.hypot(*(goal - start))) + 10.0)
     dist, pred = csgraph.dijkstra(lattice.graph, indices=s, return_predecessors=True,
