@@ -22,6 +22,7 @@ import numpy as np
 
 from fuzzynav.robot import LidarParams
 from fuzzynav.sim.backend import numba_available
+from fuzzynav.sim.kernels import select_kernels
 from fuzzynav.sim.perception import PerceptionParams
 from fuzzynav.sim.policies import go_to_target_policy
 from fuzzynav.sim.rollout import Policy, RolloutConfig, init_state, step
@@ -42,10 +43,11 @@ def bench_world(n_episodes: int, n_moving: int = 10, seed: int = 0) -> World:
 def _run(config: RolloutConfig, world: World, policy: Policy, n_steps: int, seed: int) -> float:
     """Seconds for ``n_steps`` periods of the whole batch (episodes never end early here)."""
     rng = np.random.default_rng(seed)
-    state = init_state(config, world)
+    kernels = select_kernels(config.backend)
+    state = init_state(config, world, kernels)
     t0 = time.perf_counter()
     for _ in range(n_steps):
-        state, _, _ = step(config, world, state, policy, rng)
+        state, _, _ = step(config, world, state, policy, rng, kernels)
     return time.perf_counter() - t0
 
 

@@ -30,7 +30,7 @@ from fuzzynav.robot import LidarParams
 from fuzzynav.sim.backend import resolve_backend
 from fuzzynav.sim.noise import ScenarioNoise, range_perturbation
 
-__all__ = ["beam_angles", "cast_rays", "scan", "sense"]
+__all__ = ["SENSE", "beam_angles", "cast_rays", "scan", "sense"]
 
 # Episodes per chunk of the numpy path: bounds the (N,) temporaries (about 1,500 candidates per
 # episode in the warehouse at 400 beams) while amortising numpy's per-call cost.
@@ -60,13 +60,20 @@ def cast_rays(pose: np.ndarray, angles: np.ndarray, walls: np.ndarray, wall_vali
         (B, R) float64 exact range [m] (no range limits, no noise).
     """
     angles = np.asarray(angles, dtype=float)
-    n_beams = angles.shape[0]
-    even = _evenly_spaced(angles)
     if resolve_backend(backend) == "numba":
         from fuzzynav.sim import _numba
 
         return _numba.cast_rays(pose, angles, walls, wall_valid, centre_xy, radius_m, active,
-                                even)
+                                _evenly_spaced(angles))
+    return _cast_rays_numpy(pose, angles, walls, wall_valid, centre_xy, radius_m, active)
+
+
+def _cast_rays_numpy(pose: np.ndarray, angles: np.ndarray, walls: np.ndarray,
+                     wall_valid: np.ndarray, centre_xy: np.ndarray, radius_m: np.ndarray,
+                     active: np.ndarray) -> np.ndarray:
+    angles = np.asarray(angles, dtype=float)
+    n_beams = angles.shape[0]
+    even = _evenly_spaced(angles)
     batch = pose.shape[0]
     out = np.empty((batch, n_beams))
     for lo in range(0, batch, _CHUNK_EPISODES):
@@ -220,6 +227,11 @@ def scan(params: LidarParams, exact_m: np.ndarray,
         from fuzzynav.sim import _numba
 
         return _numba.scan(exact_m, error, params.range_min_m, params.range_max_m)
+    return _limited(params, exact_m, error)
+
+
+def _limited(params: LidarParams, exact_m: np.ndarray, error: np.ndarray | None) -> np.ndarray:
+    """:func:`scan`'s numpy path: the exact (B, R) ranges plus the drawn error, limited."""
     batch, n_beams = exact_m.shape
     if error is None:
         ranges = np.array(exact_m, dtype=float)  # a copy: the limits apply in place
@@ -242,15 +254,32 @@ def sense(params: LidarParams, pose: np.ndarray, angles: np.ndarray, walls: np.n
     The same draw and the same ranges as the two calls; the numba backend casts, perturbs and
     limits each episode's row in one kernel while the row is in cache, and keeps no exact
     ranges."""
-    if resolve_backend(backend) != "numba":
-        exact = cast_rays(pose, angles, walls, wall_valid, centre_xy, radius_m, active, backend)
-        return scan(params, exact, rng, backend)
+    return SENSE[resolve_backend(backend)](params, pose, angles, walls, wall_valid, centre_xy,
+                                           radius_m, active, rng)
+
+
+def _sense_numpy(params: LidarParams, pose: np.ndarray, angles: np.ndarray, walls: np.ndarray,
+                 wall_valid: np.ndarray, centre_xy: np.ndarray, radius_m: np.ndarray,
+                 active: np.ndarray, rng: np.random.Generator | ScenarioNoise | None
+                 ) -> np.ndarray:
+    exact = _cast_rays_numpy(pose, angles, walls, wall_valid, centre_xy, radius_m, active)
+    return _limited(params, exact, _range_error(params, exact.shape, rng))
+
+
+def _sense_numba(params: LidarParams, pose: np.ndarray, angles: np.ndarray, walls: np.ndarray,
+                 wall_valid: np.ndarray, centre_xy: np.ndarray, radius_m: np.ndarray,
+                 active: np.ndarray, rng: np.random.Generator | ScenarioNoise | None
+                 ) -> np.ndarray:
     from fuzzynav.sim import _numba
 
     angles = np.asarray(angles, dtype=float)
     error = _range_error(params, (pose.shape[0], angles.shape[0]), rng)
     return _numba.sense(pose, angles, walls, wall_valid, centre_xy, radius_m, active,
                         _evenly_spaced(angles), error, params.range_min_m, params.range_max_m)
+
+
+# backend -> :func:`sense` of that backend (``fuzzynav.sim.kernels`` picks one per rollout)
+SENSE = {"numpy": _sense_numpy, "numba": _sense_numba}
 
 
 def _range_error(params: LidarParams, shape: tuple[int, int],

@@ -39,11 +39,19 @@ def clearance(world: World, obstacles: ObstacleState, xy: np.ndarray,
 
     ``backend`` as for ``fuzzynav.sim.obstacles.obstacle_state``.
     """
-    if resolve_backend(backend) == "numba":
-        from fuzzynav.sim import _numba
+    return CLEARANCE[resolve_backend(backend)](world, obstacles, xy, robot_radius_m)
 
-        return _numba.clearance(world.walls, world.wall_valid, obstacles.centre_xy,
-                                obstacles.radius_m, obstacles.active, xy, robot_radius_m)
+
+def _clearance_numba(world: World, obstacles: ObstacleState, xy: np.ndarray,
+                     robot_radius_m: float) -> np.ndarray:
+    from fuzzynav.sim import _numba
+
+    return _numba.clearance(world.walls, world.wall_valid, obstacles.centre_xy,
+                            obstacles.radius_m, obstacles.active, xy, robot_radius_m)
+
+
+def _clearance_numpy(world: World, obstacles: ObstacleState, xy: np.ndarray,
+                     robot_radius_m: float) -> np.ndarray:
     a = world.walls[:, :, 0]  # (B, S, 2)
     e = world.walls[:, :, 1] - a
     rel = xy[:, None, :] - a
@@ -58,6 +66,10 @@ def clearance(world: World, obstacles: ObstacleState, xy: np.ndarray,
     gap_o = np.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2) - obstacles.radius_m
     gap_o = np.where(obstacles.active, gap_o, np.inf).min(axis=1, initial=np.inf)
     return np.minimum(gap_w, gap_o) - robot_radius_m
+
+
+# backend -> :func:`clearance` of that backend (``fuzzynav.sim.kernels``)
+CLEARANCE = {"numpy": _clearance_numpy, "numba": _clearance_numba}
 
 
 def route_length(world: World) -> np.ndarray:

@@ -13,6 +13,7 @@ Stop and go: where ``pause_s > 0`` the clock of the walk stops for ``pause_s`` a
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,13 +44,19 @@ def obstacle_state(obstacles: Obstacles, t_s: float, backend: str | None = None)
     ``backend``: ``"numpy"`` (the reference), ``"numba"`` (the same formulas compiled) or None
     for automatic (``fuzzynav.sim.backend``).
     """
-    if resolve_backend(backend) == "numba":
-        from fuzzynav.sim import _numba
+    return OBSTACLE_STATE[resolve_backend(backend)](obstacles, t_s)
 
-        centre, velocity, active = _numba.obstacle_state(obstacles, t_s, KIND_CONSTANT_VELOCITY,
-                                                         KIND_PATROL, KIND_SOCIAL)
-        return ObstacleState(t_s=float(t_s), centre_xy=centre, velocity_xy=velocity,
-                             radius_m=obstacles.radius_m, active=active)
+
+def _obstacle_state_numba(obstacles: Obstacles, t_s: float) -> ObstacleState:
+    from fuzzynav.sim import _numba
+
+    centre, velocity, active = _numba.obstacle_state(obstacles, t_s, KIND_CONSTANT_VELOCITY,
+                                                     KIND_PATROL, KIND_SOCIAL)
+    return ObstacleState(t_s=float(t_s), centre_xy=centre, velocity_xy=velocity,
+                         radius_m=obstacles.radius_m, active=active)
+
+
+def _obstacle_state_numpy(obstacles: Obstacles, t_s: float) -> ObstacleState:
     elapsed = np.maximum(t_s - obstacles.t_appear_s, 0.0)  # (B, K) [s]
     walked, walking = walked_time(elapsed, obstacles.go_s, obstacles.pause_s)
     active = obstacles.valid & (t_s >= obstacles.t_appear_s)
@@ -66,6 +73,10 @@ def obstacle_state(obstacles: Obstacles, t_s: float, backend: str | None = None)
     velocity = np.where(((elapsed > 0) & walking)[..., None], velocity, 0.0)
     return ObstacleState(t_s=float(t_s), centre_xy=centre, velocity_xy=velocity,
                          radius_m=obstacles.radius_m, active=active)
+
+
+# backend -> :func:`obstacle_state` of that backend (``fuzzynav.sim.kernels``)
+OBSTACLE_STATE = {"numpy": _obstacle_state_numpy, "numba": _obstacle_state_numba}
 
 
 def walked_time(elapsed_s: np.ndarray, go_s: np.ndarray,
@@ -129,8 +140,30 @@ def advance_obstacles(obstacles: Obstacles, walls: np.ndarray, wall_valid: np.nd
     ``robot_velocity_xy`` (B, 2) [m/s]; one not out yet keeps its closed form (its start), so it
     appears where its walk begins.
     """
+    name = resolve_backend(backend)
+    return ADVANCE[name](obstacles, walls, wall_valid, state, t_next_s, dt_s, robot_xy,
+                         robot_velocity_xy, social)
+
+
+def _advance_with(backend: str) -> Callable[..., ObstacleState]:
+    """:func:`advance_obstacles` of one resolved backend (``ADVANCE``)."""
+    state_at = OBSTACLE_STATE[backend]
+
+    def advance(obstacles: Obstacles, walls: np.ndarray, wall_valid: np.ndarray,
+                state: ObstacleState, t_next_s: float, dt_s: float, robot_xy: np.ndarray,
+                robot_velocity_xy: np.ndarray, social: SocialForceParams) -> ObstacleState:
+        return _advance(state_at, backend, obstacles, walls, wall_valid, state, t_next_s, dt_s,
+                        robot_xy, robot_velocity_xy, social)
+
+    return advance
+
+
+def _advance(state_at: Callable[[Obstacles, float], ObstacleState], backend: str,
+             obstacles: Obstacles, walls: np.ndarray, wall_valid: np.ndarray,
+             state: ObstacleState, t_next_s: float, dt_s: float, robot_xy: np.ndarray,
+             robot_velocity_xy: np.ndarray, social: SocialForceParams) -> ObstacleState:
     t_next = t_next_s
-    nxt = obstacle_state(obstacles, t_next, backend)
+    nxt = state_at(obstacles, t_next)
     reactive = obstacles.valid & (obstacles.kind == KIND_SOCIAL)
     if not reactive.any():
         return nxt
@@ -163,3 +196,7 @@ def advance_obstacles(obstacles: Obstacles, walls: np.ndarray, wall_valid: np.nd
         velocity_xy=np.where(walking[..., None], velocity, nxt.velocity_xy),
         radius_m=nxt.radius_m, active=nxt.active,
         goal_index=np.where(walking, index, fresh))
+
+
+# backend -> :func:`advance_obstacles` of that backend (``fuzzynav.sim.kernels``)
+ADVANCE = {name: _advance_with(name) for name in OBSTACLE_STATE}

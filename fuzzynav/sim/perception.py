@@ -47,6 +47,7 @@ Shape letters: B episodes, R beams, K track slots.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -54,7 +55,8 @@ import numpy as np
 from fuzzynav.controllers.obstacles import ObstacleEstimates
 from fuzzynav.sim.backend import resolve_backend
 
-__all__ = ["Detections", "PerceptionParams", "TrackState", "beam_step", "detect", "perceive"]
+__all__ = ["PERCEIVE", "Detections", "PerceptionParams", "TrackState", "beam_step", "detect",
+           "perceive"]
 
 
 @dataclass(frozen=True)
@@ -168,10 +170,26 @@ def perceive(
     Returns:
         (new_state, estimates).
     """
-    det = detect(params, ranges_m, angles_rad, est_pose, backend)
-    t = np.broadcast_to(np.asarray(t_s, dtype=float), (est_pose.shape[0],))
-    new = _associate(params, state, det, t, backend)
-    return new, new.estimates()
+    return PERCEIVE[resolve_backend(backend)](params, state, ranges_m, angles_rad, est_pose,
+                                              t_s)
+
+
+def _perceive_with(backend: str) -> Callable[..., tuple[TrackState, ObstacleEstimates]]:
+    """:func:`perceive` of one resolved backend (``PERCEIVE``)."""
+
+    def perceive_(params: PerceptionParams, state: TrackState, ranges_m: np.ndarray,
+                  angles_rad: np.ndarray, est_pose: np.ndarray, t_s: float | np.ndarray
+                  ) -> tuple[TrackState, ObstacleEstimates]:
+        _check_scan(ranges_m)
+        det = detect_(params, ranges_m, angles_rad, est_pose)
+        _check_slots(state, det)
+        t = np.broadcast_to(np.asarray(t_s, dtype=float), (est_pose.shape[0],))
+        new = associate(params, state, det, t)
+        return new, new.estimates()
+
+    detect_, associate = _DETECT[backend], _ASSOCIATE[backend]
+
+    return perceive_
 
 
 _FULL_TURN_RTOL = 1e-6  # angles whose mean step is 2 pi / R to this relative tolerance: a full turn
@@ -220,14 +238,27 @@ def detect(params: PerceptionParams, ranges_m: np.ndarray, angles_rad: np.ndarra
     Raises:
         ValueError: an empty scan, or beam angles :func:`beam_step` refuses.
     """
+    _check_scan(ranges_m)
+    return _DETECT[resolve_backend(backend)](params, ranges_m, angles_rad, est_pose)
+
+
+def _check_scan(ranges_m: np.ndarray) -> None:
     if np.ndim(ranges_m) != 2 or np.shape(ranges_m)[1] == 0:
         raise ValueError(f"ranges must be (B, R) with R >= 1 beams, got shape {np.shape(ranges_m)}")
-    step_b = beam_step(angles_rad)  # (B,) or (1,) [rad]
-    if resolve_backend(backend) == "numba":
-        from fuzzynav.sim import _numba
 
-        c, r, rho, s, v = _numba.detect(params, ranges_m, angles_rad, est_pose, step_b)
-        return Detections(centre_xy=c, radius_m=r, range_m=rho, structure=s, valid=v)
+
+def _detect_numba(params: PerceptionParams, ranges_m: np.ndarray, angles_rad: np.ndarray,
+                  est_pose: np.ndarray) -> Detections:
+    from fuzzynav.sim import _numba
+
+    step_b = beam_step(angles_rad)  # (B,) or (1,) [rad]
+    c, r, rho, s, v = _numba.detect(params, ranges_m, angles_rad, est_pose, step_b)
+    return Detections(centre_xy=c, radius_m=r, range_m=rho, structure=s, valid=v)
+
+
+def _detect_numpy(params: PerceptionParams, ranges_m: np.ndarray, angles_rad: np.ndarray,
+                  est_pose: np.ndarray) -> Detections:
+    step_b = beam_step(angles_rad)  # (B,) or (1,) [rad]
     batch, n_beams = ranges_m.shape
     k_slots = int(params.n_slots)
     angles = np.broadcast_to(angles_rad, (batch, n_beams))
@@ -343,14 +374,21 @@ def _associate(params: PerceptionParams, state: TrackState, det: Detections,
 
     ``backend`` as for :func:`detect`; the numba kernel is :func:`_associate_numpy` compiled.
     """
-    batch, k = det.valid.shape
-    if state.valid.shape != (batch, k):
-        raise ValueError(f"perception state has shape {state.valid.shape}, scan needs {(batch, k)}")
-    if resolve_backend(backend) == "numba":
-        from fuzzynav.sim import _numba
+    _check_slots(state, det)
+    return _ASSOCIATE[resolve_backend(backend)](params, state, det, t)
 
-        return TrackState(*_numba.associate(params, state, det, t))
-    return _associate_numpy(params, state, det, t)
+
+def _check_slots(state: TrackState, det: Detections) -> None:
+    if state.valid.shape != det.valid.shape:
+        raise ValueError(f"perception state has shape {state.valid.shape}, scan needs "
+                         f"{det.valid.shape}")
+
+
+def _associate_numba(params: PerceptionParams, state: TrackState, det: Detections,
+                     t: np.ndarray) -> TrackState:
+    from fuzzynav.sim import _numba
+
+    return TrackState(*_numba.associate(params, state, det, t))
 
 
 def _associate_numpy(params: PerceptionParams, state: TrackState, det: Detections,
@@ -427,3 +465,9 @@ def _associate_numpy(params: PerceptionParams, state: TrackState, det: Detection
     out.structure[b_idx, s_idx] = det.structure[b_idx, d_idx]
     out.valid[b_idx, s_idx] = True
     return out
+
+
+# backend -> :func:`perceive` of that backend (``fuzzynav.sim.kernels`` picks one per rollout)
+_DETECT = {"numpy": _detect_numpy, "numba": _detect_numba}
+_ASSOCIATE = {"numpy": _associate_numpy, "numba": _associate_numba}
+PERCEIVE = {name: _perceive_with(name) for name in _DETECT}

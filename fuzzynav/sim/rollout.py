@@ -39,6 +39,7 @@ from fuzzynav.controllers.obstacles import ObstacleEstimates
 from fuzzynav.controllers.waypoints import advance_waypoints
 from fuzzynav.robot import LidarParams, RobotParams
 from fuzzynav.sim.backend import BACKENDS
+from fuzzynav.sim.kernels import Kernels, select_kernels
 from fuzzynav.sim.kinematics import (
     EncoderState,
     arc_step,
@@ -46,7 +47,7 @@ from fuzzynav.sim.kinematics import (
     encoder_step,
     limit_wheel_speeds,
 )
-from fuzzynav.sim.lidar import beam_angles, sense
+from fuzzynav.sim.lidar import beam_angles
 from fuzzynav.sim.metrics import (
     END_ARRIVED,
     END_COLLISION,
@@ -55,13 +56,12 @@ from fuzzynav.sim.metrics import (
     EpisodeMetrics,
     MetricsState,
     accumulate,
-    clearance,
     finalize,
     route_length,
 )
 from fuzzynav.sim.noise import ScenarioNoise
-from fuzzynav.sim.obstacles import ObstacleState, advance_obstacles, obstacle_state
-from fuzzynav.sim.perception import PerceptionParams, TrackState, perceive
+from fuzzynav.sim.obstacles import ObstacleState
+from fuzzynav.sim.perception import PerceptionParams, TrackState
 from fuzzynav.sim.social import SocialForceParams
 from fuzzynav.sim.world import Obstacles, World
 
@@ -193,12 +193,13 @@ class RolloutResult:
     trajectory: Trajectory | None
 
 
-def init_state(config: RolloutConfig, world: World) -> SimState:
-    """The state at t = 0: at rest at the start pose, the estimate exact, no tracks."""
+def init_state(config: RolloutConfig, world: World, kernels: Kernels | None = None) -> SimState:
+    """The state at t = 0: at rest at the start pose, the estimate exact, no tracks.
+    ``kernels``: the backend's (default: ``config.backend``'s, resolved here)."""
+    kernels = kernels or select_kernels(config.backend)
     b = world.batch
-    obstacles = obstacle_state(world.obstacles, 0.0, config.backend)
-    gap = clearance(world, obstacles, world.start_pose[:, :2], config.robot.radius_m,
-                    config.backend)
+    obstacles = kernels.obstacle_state(world.obstacles, 0.0)
+    gap = kernels.clearance(world, obstacles, world.start_pose[:, :2], config.robot.radius_m)
     metrics = MetricsState.start(gap)
     end = np.where(config.end_on_collision & (gap <= 0), END_COLLISION, END_RUNNING)
     return SimState(
@@ -220,19 +221,23 @@ def init_state(config: RolloutConfig, world: World) -> SimState:
 
 
 def step(config: RolloutConfig, world: World, state: SimState, policy: Policy,
-         rng: np.random.Generator | ScenarioNoise) -> tuple[SimState, Observation, Action]:
-    """One control period (module docstring, steps 1-7). Pure apart from calling ``policy``."""
+         rng: np.random.Generator | ScenarioNoise, kernels: Kernels | None = None
+         ) -> tuple[SimState, Observation, Action]:
+    """One control period (module docstring, steps 1-7). Pure apart from calling ``policy``.
+    ``kernels``: the backend's (default: ``config.backend``'s, resolved here; :func:`rollout`
+    resolves it once)."""
+    kernels = kernels or select_kernels(config.backend)
     robot, dt = config.robot, config.robot.control_period_s
     t = state.k * dt
     running = state.running
     obs_now = state.obstacles
     angles = beam_angles(config.lidar)
-    ranges = sense(config.lidar, state.pose, angles, world.walls, world.wall_valid,
-                   obs_now.centre_xy, obs_now.radius_m, obs_now.active,
-                   rng if config.sensor_noise else None, backend=config.backend)  # 1. (B, R)
+    ranges = kernels.sense(config.lidar, state.pose, angles, world.walls, world.wall_valid,
+                           obs_now.centre_xy, obs_now.radius_m, obs_now.active,
+                           rng if config.sensor_noise else None)  # 1. (B, R)
     seen_pose = state.pose if config.oracle else state.est_pose
-    tracks, perceived = perceive(config.perception, state.tracks, ranges, angles, seen_pose, t,
-                                 backend=config.backend)
+    tracks, perceived = kernels.perceive(config.perception, state.tracks, ranges, angles,
+                                         seen_pose, t)
     if config.oracle:
         perceived = _oracle_obstacles(obs_now, tracks)
     index, arrived = advance_waypoints(state.waypoint_index, seen_pose[:, :2], world.waypoints,
@@ -269,9 +274,9 @@ def step(config: RolloutConfig, world: World, state: SimState, policy: Policy,
     delay = state.appear_delay_s
     heading = np.stack([np.cos(state.pose[:, 2]), np.sin(state.pose[:, 2])], axis=-1)
     robot_velocity = state.wheel_speeds_mps.mean(axis=1)[:, None] * heading  # (B, 2) [m/s]
-    obs_next = advance_obstacles(_delayed(world.obstacles, delay), world.walls, world.wall_valid,
-                                 state.obstacles, t_next, dt, state.pose[:, :2], robot_velocity,
-                                 config.social, config.backend)
+    obs_next = kernels.advance_obstacles(_delayed(world.obstacles, delay), world.walls,
+                                         world.wall_valid, state.obstacles, t_next, dt,
+                                         state.pose[:, :2], robot_velocity, config.social)
     appearing = obs_next.active & ~state.obstacles.active  # (B, K)
     if appearing.any():
         reach = np.hypot(*(obs_next.centre_xy - pose[:, None, :2]).transpose(2, 0, 1))
@@ -279,7 +284,7 @@ def step(config: RolloutConfig, world: World, state: SimState, policy: Policy,
         if blocked.any():
             delay = delay + np.where(blocked, dt, 0.0)
             obs_next = replace(obs_next, active=obs_next.active & ~blocked)
-    gap = clearance(world, obs_next, pose[:, :2], robot.radius_m, config.backend)
+    gap = kernels.clearance(world, obs_next, pose[:, :2], robot.radius_m)
     moved = np.hypot(pose[:, 0] - state.pose[:, 0], pose[:, 1] - state.pose[:, 1])
     v = 0.5 * (ground[:, 0] + ground[:, 1]) / dt  # true forward speed [m/s]
     omega = (ground[:, 1] - ground[:, 0]) / (robot.track_width_m * dt)  # [rad/s]
@@ -338,7 +343,8 @@ def rollout(world: World, policy: Policy, config: RolloutConfig | None = None,
     config = config or RolloutConfig()
     if not hasattr(rng, "standard_normal"):  # a Generator, or ScenarioNoise, passes through
         rng = np.random.default_rng(rng)
-    state = init_state(config, world)
+    kernels = select_kernels(config.backend)  # once per rollout, not per kernel call
+    state = init_state(config, world, kernels)
     rec: dict[str, list] = {key: [] for key in ("pose", "est", "speed", "mode", "running",
                                                 "obs", "active", "perceived")}
 
@@ -355,7 +361,7 @@ def rollout(world: World, policy: Policy, config: RolloutConfig | None = None,
     for _ in range(config.n_steps):
         if not state.running.any():
             break
-        state, obs, _action = step(config, world, state, policy, rng)
+        state, obs, _action = step(config, world, state, policy, rng, kernels)
         if config.record:
             keep(state)
             rec["mode"].append(state.mode)

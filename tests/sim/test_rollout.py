@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from fuzzynav.robot import LidarParams
@@ -133,3 +135,29 @@ def test_an_obstacle_does_not_appear_on_top_of_the_robot():
     assert active.any() and first * 0.1 > 1.0  # it did appear, later than due
     gap = np.hypot(*(result.trajectory.pose[0, first, :2] - np.array([0.5, 0.0])))
     assert gap > 0.3 + 0.2  # clear of the robot when it appeared
+
+
+def test_the_backend_is_resolved_once_per_rollout(monkeypatch):
+    """A rollout picks its kernel table once; no kernel resolves the backend again per call."""
+    import fuzzynav.sim.kernels as kernels
+    from fuzzynav.sim import lidar, metrics, obstacles, perception
+
+    world = stack_worlds([_world(i) for i in range(2)])
+    expected = {b: _fields(rollout(world, _avoiding_policy, replace(CONFIG, backend=b),
+                                   rng=3).metrics) for b in ("numpy", None)}
+
+    def refuse(backend=None):
+        raise AssertionError("a kernel resolved the backend inside the rollout")
+
+    for module in (lidar, metrics, obstacles, perception):
+        monkeypatch.setattr(module, "resolve_backend", refuse)
+    calls = []
+    real = kernels.resolve_backend
+    monkeypatch.setattr(kernels, "resolve_backend", lambda b=None: calls.append(b) or real(b))
+    for backend, want in expected.items():
+        got = _fields(rollout(world, _avoiding_policy, replace(CONFIG, backend=backend),
+                              rng=3).metrics)
+        assert got.keys() == want.keys()
+        for key in want:
+            np.testing.assert_array_equal(got[key], want[key], err_msg=key)
+    assert calls == ["numpy", None]  # one resolution per rollout
