@@ -10,9 +10,6 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from tuning.config import ConfigError, TuneConfig, dump_config, load_config
-from tuning.objective import BatchObjective, Evaluation, Objective
-
 __all__ = [
     "BatchObjective",
     "ConfigError",
@@ -26,7 +23,12 @@ __all__ = [
     "run_tuning",
 ]
 
-_LAZY = {"run_search": "tuning.study", "run_tuning": "tuning.run",
+# Everything loads when first used, so that ``fuzzynav``'s command line can read
+# ``tuning.commands`` without the config, the objective or the search.
+_LAZY = {"ConfigError": "tuning.config", "TuneConfig": "tuning.config",
+         "dump_config": "tuning.config", "load_config": "tuning.config",
+         "BatchObjective": "tuning.objective", "Evaluation": "tuning.objective",
+         "Objective": "tuning.objective", "run_search": "tuning.study", "run_tuning": "tuning.run",
          "export_results": "tuning.export"}
 
 

@@ -20,16 +20,13 @@ from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
+from fuzzynav.sim.scenarios import scenario_seeds  # re-exported: tuning's callers use it
+
 __all__ = ["EpisodeFn", "benchmark_generation", "run_batch", "scenario_seeds", "split_grid"]
 
 # (X: (p, D) in [0, 1], seeds: (s,) uint64, kinds: (s,) int) -> {metric: (p, s)}; kinds[j]
 # indexes config.scenarios.generators. Must be picklable (it is sent to worker processes).
 EpisodeFn = Callable[[np.ndarray, np.ndarray, np.ndarray], Mapping[str, np.ndarray]]
-
-
-def scenario_seeds(seed: int, count: int) -> np.ndarray:
-    """(S,) uint64: one independent seed per scenario, derived from a split's root seed."""
-    return np.random.SeedSequence(seed).generate_state(count, dtype=np.uint64)
 
 
 def split_grid(n_candidates: int, n_scenarios: int, n_chunks: int) -> list[tuple[slice, slice]]:

@@ -9,7 +9,6 @@ does not depend on which other episodes share its batch or its process.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
@@ -20,8 +19,8 @@ from fuzzynav.params import ControllerLimits, ParamCodec
 from fuzzynav.sim.noise import ScenarioNoise
 from fuzzynav.sim.policies import navigator_policy
 from fuzzynav.sim.rollout import RolloutConfig, RolloutResult, rollout
-from fuzzynav.sim.scenarios import get_scenario
-from fuzzynav.sim.world import World, stack_worlds, tile_world
+from fuzzynav.sim.scenarios import scenario_batch
+from fuzzynav.sim.world import World, tile_world
 
 if TYPE_CHECKING:
     from tuning.config import TuneConfig
@@ -45,19 +44,6 @@ def rollout_config(config: TuneConfig) -> RolloutConfig:
         sensor_noise=sim.sensor_noise,
         wheel_slip_std=sim.wheel_slip_std,
     )
-
-
-def scenario_batch(
-    generators: Sequence[tuple[str, Any]], seeds: np.ndarray, kinds: np.ndarray | None = None
-) -> World:
-    """(S,) seeds -> a World of S episodes; episode ``j`` is drawn by generator ``kinds[j]``
-    (a registered name and its Params) from ``seeds[j]`` alone."""
-    kinds = np.zeros(len(seeds), int) if kinds is None else np.asarray(kinds, dtype=int)
-    worlds = []
-    for seed, kind in zip(seeds, kinds, strict=True):
-        name, params = generators[int(kind)]
-        worlds.append(get_scenario(name).generate(params, 1, np.random.default_rng(int(seed))))
-    return stack_worlds(worlds)
 
 
 def episode_metrics(result: RolloutResult) -> dict[str, np.ndarray]:

@@ -1,6 +1,6 @@
 """Side-by-side evaluation: controller files and baselines on the same scenario seeds.
 
-``fuzzynav evaluate`` (:mod:`fuzzynav.evaluation.cli`) runs :func:`evaluate_contenders`, turns
+``fuzzynav evaluate`` (:mod:`tuning.evaluate_cli`) runs :func:`evaluate_contenders`, turns
 its per-episode metrics into :func:`rows` (rates with 95 % Wilson intervals, path ratio, time to
 goal, clearance, jerk, compute time, success by difficulty) and draws the report
 (``fuzzynav.plots.evaluation``). Shape letter: E evaluated episodes.

@@ -20,6 +20,7 @@ import numpy as np
 from fuzzynav.evaluation.stats import difficulty
 from fuzzynav.sim.noise import ScenarioNoise
 from fuzzynav.sim.rollout import Action, Observation, Policy, RolloutConfig, Trajectory, rollout
+from fuzzynav.sim.scenarios import scenario_batch, scenario_seeds
 from fuzzynav.sim.world import World, take_episodes
 
 __all__ = ["Contender", "EvaluationRun", "baseline_contender", "controller_contender",
@@ -92,8 +93,6 @@ def split_scenarios(config, split: str, episodes: int | None = None,
     ``per_family``: instead, a set of that many scenarios of every family (generator) in turn,
     family f's seeds drawn from ``(root seed, f)``, so each family's set is its own.
     """
-    from tuning.parallel import scenario_seeds
-
     section = getattr(config.scenarios, split)
     root = split_root_seed(config, split, seed)
     if per_family is not None:
@@ -136,8 +135,6 @@ def evaluate_contenders(
     over the episodes that drove in each call), and driving the first scenario alone, a batch
     of one, as one robot runs it (``single_s``)."""
     from tqdm import tqdm
-
-    from tuning.simulation import scenario_batch
 
     names = tuple(c.name for c in contenders)
     if len(set(names)) != len(names):

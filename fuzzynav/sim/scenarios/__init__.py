@@ -25,6 +25,7 @@ import numpy as np
 from fuzzynav.sim.scenarios._build import ObstacleSpec, episode, validate_episode
 from fuzzynav.sim.scenarios._movers import BEHAVIOURS, NON_YIELDING, MoverMix
 from fuzzynav.sim.scenarios.aisles import AislesParams, generate_aisles
+from fuzzynav.sim.scenarios.batch import scenario_batch, scenario_seeds
 from fuzzynav.sim.scenarios.corridor import CorridorParams, generate_corridor
 from fuzzynav.sim.scenarios.floor_map import MapParams, generate_map
 from fuzzynav.sim.scenarios.hall import ClutterParams, HallParams, generate_clutter, generate_hall
@@ -56,6 +57,8 @@ __all__ = [
     "episode",
     "get_scenario",
     "register_scenario",
+    "scenario_batch",
+    "scenario_seeds",
     "validate_episode",
 ]
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-import fuzzynav.bench as bench
+import tuning.bench as bench
 from fuzzynav.cli import main
 
 KEYS = ("fis_evals_per_s", "skfuzzy_evals_per_s", "closed_loop_steps_per_s",
