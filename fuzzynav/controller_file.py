@@ -21,7 +21,13 @@ import numpy as np
 
 from fuzzynav.controllers.navigator import FuzzyNavigator
 from fuzzynav.fis import FuzzySystem, OutputVariable, Variable, evaluate, mf_kind
-from fuzzynav.params import ControllerLimits, ControllerParams, ParamCodec
+from fuzzynav.params import (
+    NAVIGATOR_PARAMS,
+    ControllerLimits,
+    ControllerParams,
+    NavigatorScalars,
+    ParamCodec,
+)
 from fuzzynav.robot import LidarParams, RobotParams
 from fuzzynav.sim.perception import PerceptionParams
 
@@ -46,9 +52,7 @@ _OLDER = {  # why a file of an older version cannot drive as it was tuned to
 _POINTS_OF_KIND = {"triangle": 3, "trapezoid": 4, "left_shoulder": 2, "right_shoulder": 2}
 _TOL = 1e-9  # slack of the numerical invariant checks [m/s]
 _MAX_DEPTH = 32  # deepest nesting of objects and lists a controller file may have
-_MAY_BE_ZERO = (  # navigation fields that may be 0
-    "pass_bias_m", "pass_bearing_rad", "swept_fraction", "brake_time_s", "brake_margin_m",
-)
+_MAY_BE_ZERO = tuple(p.name for p in NAVIGATOR_PARAMS if p.may_be_zero)  # may be 0, not < 0
 
 
 class ControllerFileError(ValueError):
@@ -56,20 +60,13 @@ class ControllerFileError(ValueError):
 
 
 @dataclass(frozen=True)
-class NavigationParams:
-    """Route following and the zones of Eqs. (10)-(15)."""
+class NavigationParams(NavigatorScalars):
+    """Route following, V_omax and the tuned scalars of the zones, the passing side and the
+    brake (``fuzzynav.params.NavigatorScalars``, floats here; defaults: the paper's)."""
 
     waypoint_reach_m: float = 0.3  # an intermediate waypoint counts as passed within this [m]
     goal_tolerance_m: float = 0.15  # the goal counts as reached within this [m]
-    gamma_m: float = 0.2  # safety factor gamma, Eq. (10) [m]
-    horizon_s: float = 2.0  # collision prediction time dt, Eqs. (11)-(14) [s]
-    pass_bias_m: float = 0.05  # the closest-approach offset is read this far left (keep right) [m]
-    pass_bearing_rad: float = 0.35  # an obstacle ahead is fed at least this far aside [rad]
-    obstacle_speed_max_mps: float = 0.3  # V_omax, Eq. (12) [m/s]
-    obstacle_radius_m: float = 0.8  # R_o, Eq. (10): zones assume obstacles at least this big [m]
-    swept_fraction: float = 0.0  # kappa: the zones' second disc is R2 + kappa R1 (0: paper) [-]
-    brake_time_s: float = 0.0  # forward speed <= free travel ahead / this (0: no cap) [s]
-    brake_margin_m: float = 0.0  # the free travel stops this short of contact [m]
+    obstacle_speed_max_mps: float = ControllerLimits.obstacle_speed_max_mps  # V_omax, Eq. (12)
 
 
 @dataclass(frozen=True)
@@ -91,16 +88,9 @@ class ControllerFile:
         return FuzzyNavigator(
             tflc=self.tflc,
             oaflc=self.oaflc,
-            gamma_m=np.asarray(nav.gamma_m),
-            horizon_s=np.asarray(nav.horizon_s),
-            pass_bias_m=np.asarray(nav.pass_bias_m),
-            pass_bearing_rad=np.asarray(nav.pass_bearing_rad),
             obstacle_speed_max_mps=nav.obstacle_speed_max_mps,
             robot_radius_m=self.robot.radius_m,
-            obstacle_radius_m=np.asarray(nav.obstacle_radius_m),
-            swept_fraction=np.asarray(nav.swept_fraction),
-            brake_time_s=np.asarray(nav.brake_time_s),
-            brake_margin_m=np.asarray(nav.brake_margin_m),
+            **{p.name: np.asarray(getattr(nav, p.name)) for p in NAVIGATOR_PARAMS},
         )
 
     @staticmethod
@@ -122,14 +112,7 @@ class ControllerFile:
         nav = NavigationParams(
             **{
                 **asdict(nav),
-                "gamma_m": float(params.gamma_m),
-                "horizon_s": float(params.horizon_s),
-                "pass_bias_m": float(params.pass_bias_m),
-                "pass_bearing_rad": float(params.pass_bearing_rad),
-                "obstacle_radius_m": float(params.obstacle_radius_m),
-                "swept_fraction": float(params.swept_fraction),
-                "brake_time_s": float(params.brake_time_s),
-                "brake_margin_m": float(params.brake_margin_m),
+                **{p.name: float(getattr(params, p.name)) for p in NAVIGATOR_PARAMS},
                 "obstacle_speed_max_mps": limits.obstacle_speed_max_mps,
             }
         )

@@ -23,24 +23,135 @@ leading ``P`` axis: one candidate controller per row.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, field, fields, make_dataclass, replace
+from typing import Any
 
 import numpy as np
 
+from fuzzynav.robot import RobotParams
+
 __all__ = [
+    "NAVIGATOR_PARAMS",
+    "BlockBounds",
     "ControllerLimits",
     "ControllerParams",
+    "NavigatorScalars",
     "ParamCodec",
+    "SearchRanges",
+    "TunedParam",
     "decode_ordered",
     "encode_ordered",
+    "navigator_table",
 ]
+
+
+# -- the tuned navigator parameters: one declaration each ---------------------------------------
+
+
+@dataclass(frozen=True)
+class TunedParam:
+    """One tuned scalar of the navigator, declared once (a field of :class:`NavigatorScalars`).
+
+    Everything else derives from it: its field in ``ControllerParams``, ``FuzzyNavigator`` and
+    the controller file's navigation section, its codec block ``zone.<name>`` and bounds, its
+    search range (settable in a tuning config's ``controller.ranges``), the controller file's
+    check, its column in the compiled navigator's packing, the paper baseline's value and the
+    table in ``docs/controller-format.md``.
+    """
+
+    name: str  # the field's name everywhere
+    unit: str  # "m", "s", "rad" or "-"
+    meaning: str  # one line, for the docs and the comments
+    search: tuple[float, float]  # the default search range (low, high) [unit]
+    paper: float  # the paper baseline's value [unit]
+    may_be_zero: bool  # 0 is a valid value (it switches a departure from the paper off)
+    high_max: float | None = None  # the search range's high end may not exceed this [unit]
+    high_open: bool = False  # ... and must stay below it
+
+
+def _tuned(meaning: str, unit: str, search: tuple[float, float], paper: float,
+           may_be_zero: bool = False, high_max: float | None = None,
+           high_open: bool = False) -> Any:
+    """A field of :class:`NavigatorScalars`: its declaration, and the paper's value as default."""
+    spec = TunedParam("", unit, meaning, search, paper, may_be_zero, high_max, high_open)
+    return field(default=paper, kw_only=True, metadata={"tuned": spec})
+
+
+@dataclass(frozen=True)
+class NavigatorScalars:
+    """The tuned scalars of the navigator (zones, passing side, brake), declared once.
+
+    ``ControllerParams`` ((P?,) arrays), ``FuzzyNavigator`` ((B?,) arrays) and the controller
+    file's ``NavigationParams`` (floats) inherit these fields; the default is the paper
+    baseline's value. The order here is the codec's and the compiled navigator's packing order.
+    """
+
+    gamma_m: Any = _tuned("safety factor gamma, Eq. (10)", "m", (0.05, 0.2), 0.2)
+    horizon_s: Any = _tuned("collision prediction time dt, Eqs. (11)-(14)", "s", (0.5, 4.0), 2.0)
+    pass_bias_m: Any = _tuned("the closest-approach offset is read this far left (keep right)",
+                              "m", (0.0, 0.3), 0.05, may_be_zero=True)
+    pass_bearing_rad: Any = _tuned("an obstacle ahead is fed to the OAFLC at least this far "
+                                   "aside", "rad", (0.0, 1.2), float(np.radians(20.0)),
+                                   may_be_zero=True, high_max=np.pi / 2, high_open=True)
+    obstacle_radius_m: Any = _tuned("R_o, Eq. (10): the zones assume obstacles at least this "
+                                    "big", "m", (0.1, 1.0), 0.8)
+    swept_fraction: Any = _tuned("kappa: the zones' second disc is R2 + kappa R1 (0: the "
+                                 "paper's)", "-", (0.0, 1.0), 0.0, may_be_zero=True,
+                                 high_max=1.0)
+    brake_time_s: Any = _tuned("forward speed <= free travel ahead / this (0: no cap)", "s",
+                               (0.0, 3.0), 0.0, may_be_zero=True)
+    brake_margin_m: Any = _tuned("the brake's free travel stops this short of contact", "m",
+                                 (0.0, 0.2), 0.0, may_be_zero=True)
+
+
+NAVIGATOR_PARAMS: tuple[TunedParam, ...] = tuple(
+    replace(f.metadata["tuned"], name=f.name) for f in fields(NavigatorScalars)
+)
+
+
+def navigator_table() -> str:
+    """The declaration as a Markdown table (``docs/controller-format.md`` holds it; a test
+    checks the two agree)."""
+    lines = ["| field | unit | meaning | search range | paper | may be 0 |",
+             "|---|---|---|---|---|---|"]
+    for p in NAVIGATOR_PARAMS:
+        lines.append(f"| `{p.name}` | {p.unit} | {p.meaning} | [{p.search[0]:g}, "
+                     f"{p.search[1]:g}] | {p.paper:.4g} | {'yes' if p.may_be_zero else 'no'} |")
+    return "\n".join(lines)
+
+
+def _check_ranges(self: Any) -> None:
+    for p in NAVIGATOR_PARAMS:
+        lo, hi = getattr(self, p.name)
+        where = f"ranges.{p.name}"
+        if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
+            raise ValueError(f"{where} must be [low, high] with low <= high, got {[lo, hi]}")
+        if lo < 0 or (lo == 0 and not p.may_be_zero):
+            raise ValueError(f"{where} must have low {'>=' if p.may_be_zero else '>'} 0, "
+                             f"got {lo}")
+        if p.high_max is not None and (hi > p.high_max or (p.high_open and hi == p.high_max)):
+            raise ValueError(f"{where} must have high {'<' if p.high_open else '<='} "
+                             f"{p.high_max:g}, got {hi}")
+
+
+# The search range (low, high) of each tuned parameter, one field each (defaults: the
+# declaration's); validated on construction, errors name ``ranges.<field>``.
+SearchRanges = make_dataclass(
+    "SearchRanges",
+    [(p.name, tuple[float, float], field(default=p.search)) for p in NAVIGATOR_PARAMS],
+    frozen=True,
+    namespace={"__post_init__": _check_ranges,
+               "__doc__": "The search range [low, high] of each tuned navigator parameter."},
+)
+SearchRanges.__module__ = __name__
 
 
 @dataclass(frozen=True)
 class ControllerLimits:
     """Universes, ranges and spacings that define the feasible set of controllers."""
 
-    max_wheel_speed_mps: float = 0.6  # consequents lie in [-this, this]; forward ones in [0, this]
+    # consequents lie in [-this, this], forward ones in [0, this]: the robot's limit [m/s]
+    max_wheel_speed_mps: float = RobotParams.max_wheel_speed_mps
     distance_max_m: float = 6.0  # TFLC distance universe is [0, this]; farther reads as this [m]
     obstacle_speed_max_mps: float = 0.3  # V_omax: the OAFLC speed universe is [0, this] [m/s]
     angle_gap_rad: float = 0.02  # minimum spacing of angle breakpoints [rad]
@@ -49,14 +160,7 @@ class ControllerLimits:
     min_turn_ratio: float = -1.0  # inner/outer wheel speed ratio, lower bound: below 0 the inner
     # wheel turns backwards, at -1 the robot turns on the spot [-]
     max_turn_ratio: float = 0.95  # inner/outer ratio off the Z label, upper bound (< 1 turns) [-]
-    gamma_range_m: tuple[float, float] = (0.05, 0.2)  # safety factor gamma, Eq. (10) [m]
-    horizon_range_s: tuple[float, float] = (0.5, 4.0)  # collision prediction time dt [s]
-    pass_bias_range_m: tuple[float, float] = (0.0, 0.3)  # keep-right bias of the passing side [m]
-    pass_bearing_range_rad: tuple[float, float] = (0.0, 1.2)  # least |P_o| fed ahead [rad]
-    brake_time_range_s: tuple[float, float] = (0.0, 3.0)  # speed cap: free travel / this [s]
-    brake_margin_range_m: tuple[float, float] = (0.0, 0.2)  # the brake stops this short [m]
-    obstacle_radius_range_m: tuple[float, float] = (0.1, 1.0)  # R_o, Eq. (10) [m]
-    swept_fraction_range: tuple[float, float] = (0.0, 1.0)  # kappa of the second disc [-]
+    ranges: SearchRanges = field(default_factory=SearchRanges)  # of the tuned scalars
 
     def __post_init__(self) -> None:
         for name in (
@@ -71,32 +175,17 @@ class ControllerLimits:
                 raise ValueError(f"limits.{name} must be > 0, got {getattr(self, name)}")
         if not -1.0 <= self.min_turn_ratio < self.max_turn_ratio < 1.0:
             raise ValueError("limits need -1 <= min_turn_ratio < max_turn_ratio < 1")
-        for name in ("gamma_range_m", "horizon_range_s", "obstacle_radius_range_m"):
-            lo, hi = getattr(self, name)
-            if not 0 < lo <= hi:
-                raise ValueError(f"limits.{name} must be (low, high) with 0 < low <= high")
-        lo, hi = self.swept_fraction_range
-        if not 0 <= lo <= hi <= 1:
-            raise ValueError(
-                "limits.swept_fraction_range must be (low, high), 0 <= low <= high <= 1"
-            )
-        for name in ("brake_time_range_s", "brake_margin_range_m", "pass_bias_range_m"):
-            lo, hi = getattr(self, name)
-            if not 0 <= lo <= hi:
-                raise ValueError(f"limits.{name} must be (low, high), 0 <= low <= high")
-        lo, hi = self.pass_bearing_range_rad
-        if not 0 <= lo <= hi < np.pi / 2:
-            raise ValueError(
-                "limits.pass_bearing_range_rad must be (low, high), 0 <= low <= high < pi/2"
-            )
+        if not isinstance(self.ranges, SearchRanges):
+            raise ValueError("limits.ranges must be a SearchRanges")
 
 
 @dataclass(frozen=True)
-class ControllerParams:
+class ControllerParams(NavigatorScalars):
     """A complete TFLC + OAFLC controller in its free coordinates (arrays, optional P axis).
 
     Symmetric quantities are stored for one side only; ``fuzzynav.controllers`` builds the full
-    membership functions and rule tables from them.
+    membership functions and rule tables from them. The tuned scalars (``NavigatorScalars``:
+    gamma_m, horizon_s, ..., brake_margin_m) are (P?,) arrays here.
     """
 
     # TFLC (Section IV.A)
@@ -113,15 +202,6 @@ class ControllerParams:
     oaflc_behind_axis_speed: (
         np.ndarray
     )  # (P?, 2, 2) V_o x theta_o {180, 360}, P_o = B, LV = RV [m/s]
-    # Zones (Eqs. 10-15)
-    gamma_m: np.ndarray  # (P?,) safety factor [m]
-    horizon_s: np.ndarray  # (P?,) collision prediction time dt [s]
-    pass_bias_m: np.ndarray  # (P?,) the closest-approach offset is read this far left [m]
-    pass_bearing_rad: np.ndarray  # (P?,) an obstacle ahead is fed at least this far aside [rad]
-    brake_time_s: np.ndarray  # (P?,) forward speed <= free travel ahead / this (0: no cap) [s]
-    brake_margin_m: np.ndarray  # (P?,) the free travel stops this short of contact [m]
-    obstacle_radius_m: np.ndarray  # (P?,) R_o of Eq. (10): the least radius zones assume [m]
-    swept_fraction: np.ndarray  # (P?,) the second disc grows by this times R1 (0: the paper's) [-]
 
     @property
     def batch_shape(self) -> tuple[int, ...]:
@@ -188,6 +268,16 @@ def encode_ordered(points: np.ndarray, low: float, high: float, gap: float) -> n
 
 
 @dataclass(frozen=True)
+class BlockBounds:
+    """What one field of ControllerParams may hold: the codec's feasible set, in its units."""
+
+    field: str
+    low: float
+    high: float
+    gap: float | None  # ordered along the last axis, at least this far apart; None: a plain box
+
+
+@dataclass(frozen=True)
 class _Block:
     """One field of ControllerParams and its slice of the flat vector."""
 
@@ -196,6 +286,7 @@ class _Block:
     names: tuple[str, ...]
     decode: Callable[[np.ndarray], np.ndarray]  # (P, size) box -> (P, *shape)
     encode: Callable[[np.ndarray], np.ndarray]  # (P, *shape) -> (P, size) box
+    bounds: BlockBounds
 
     @property
     def size(self) -> int:
@@ -217,7 +308,7 @@ def _ordered_block(
             x.shape[0], -1
         )
 
-    return _Block(field, shape, tuple(names), dec, enc)
+    return _Block(field, shape, tuple(names), dec, enc, BlockBounds(field, low, high, gap))
 
 
 def _box_block(
@@ -233,7 +324,7 @@ def _box_block(
             else np.zeros((x.shape[0], int(np.prod(shape))))
         )
 
-    return _Block(field, shape, tuple(names), dec, enc)
+    return _Block(field, shape, tuple(names), dec, enc, BlockBounds(field, low, high, None))
 
 
 # Label names in linguistic order (Section IV).
@@ -347,22 +438,19 @@ class ParamCodec:
                 0.0,
                 v,
             ),
-            _box_block("gamma_m", ["zone.gamma_m"], (), *lim.gamma_range_m),
-            _box_block("horizon_s", ["zone.horizon_s"], (), *lim.horizon_range_s),
-            _box_block("pass_bias_m", ["zone.pass_bias_m"], (), *lim.pass_bias_range_m),
-            _box_block(
-                "pass_bearing_rad", ["zone.pass_bearing_rad"], (), *lim.pass_bearing_range_rad
-            ),
-            _box_block(
-                "obstacle_radius_m", ["zone.obstacle_radius_m"], (), *lim.obstacle_radius_range_m
-            ),
-            _box_block("swept_fraction", ["zone.swept_fraction"], (), *lim.swept_fraction_range),
-            _box_block("brake_time_s", ["zone.brake_time_s"], (), *lim.brake_time_range_s),
-            _box_block("brake_margin_m", ["zone.brake_margin_m"], (), *lim.brake_margin_range_m),
+        ] + [  # the tuned scalars, in their declaration's order
+            _box_block(p.name, [f"zone.{p.name}"], (), *getattr(lim.ranges, p.name))
+            for p in NAVIGATOR_PARAMS
         ]
         self._blocks = blocks
         self.names: tuple[str, ...] = tuple(n for b in blocks for n in b.names)
         self.dim = len(self.names)
+
+    @property
+    def bounds(self) -> tuple[BlockBounds, ...]:
+        """The feasible set the codec decodes onto, field by field in the vector's order (as
+        Optuna's ``_SearchSpaceTransform.bounds`` beside its transform)."""
+        return tuple(b.bounds for b in self._blocks)
 
     def decode(self, u: np.ndarray) -> ControllerParams:
         """(D,) or (P, D) box vector(s) -> controller (with a P axis for a batch)."""

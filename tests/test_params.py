@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import fields
 
 import numpy as np
@@ -13,7 +14,15 @@ from hypothesis.extra import numpy as hnp
 from fuzzynav.controllers import build_oaflc, build_tflc, paper_baseline
 from fuzzynav.controllers.oaflc import oaflc_rule_table
 from fuzzynav.controllers.tflc import tflc_rule_table
-from fuzzynav.params import ControllerParams, ParamCodec, decode_ordered, encode_ordered
+from fuzzynav.params import (
+    NAVIGATOR_PARAMS,
+    ControllerLimits,
+    ControllerParams,
+    ParamCodec,
+    SearchRanges,
+    decode_ordered,
+    encode_ordered,
+)
 
 CODEC = ParamCodec()
 LIMITS = CODEC.limits
@@ -114,12 +123,10 @@ def _assert_valid(p: ControllerParams) -> None:
     assert (np.diff(outer, axis=-1) >= 0).all(), "outer speed must not fall with distance"
     ratio = np.asarray(p.tflc_turn_ratio)
     assert (ratio >= LIMITS.min_turn_ratio).all() and (ratio <= LIMITS.max_turn_ratio).all()
-    for name, (lo, hi) in (
-        ("gamma_m", LIMITS.gamma_range_m),
-        ("horizon_s", LIMITS.horizon_range_s),
-    ):
-        val = np.asarray(getattr(p, name))
-        assert val.shape == lead and (val >= lo).all() and (val <= hi).all(), name
+    for param in NAVIGATOR_PARAMS:
+        lo, hi = getattr(LIMITS.ranges, param.name)
+        val = np.asarray(getattr(p, param.name))
+        assert val.shape == lead and (val >= lo).all() and (val <= hi).all(), param.name
 
 
 @SETTINGS
@@ -163,3 +170,40 @@ def test_non_finite_vector_refused(bad: float) -> None:
 def test_wrong_length_refused(length: int) -> None:
     with pytest.raises(ValueError, match=f"must have {CODEC.dim} coordinates"):
         CODEC.decode(np.full(length, 0.5))
+
+
+# -- the one declaration of the tuned navigator parameters -------------------------------------
+
+
+def test_every_tuned_parameter_has_its_codec_block_range_and_paper_value() -> None:
+    names = [p.name for p in NAVIGATOR_PARAMS]
+    assert CODEC.names[-len(names):] == tuple(f"zone.{n}" for n in names)
+    bounds = {b.field: b for b in CODEC.bounds}
+    paper = paper_baseline()
+    for param in NAVIGATOR_PARAMS:
+        assert (bounds[param.name].low, bounds[param.name].high) == param.search
+        assert bounds[param.name].gap is None
+        assert float(getattr(paper, param.name)) == param.paper
+        assert param.search[0] <= param.paper <= param.search[1], param.name
+
+
+def test_search_ranges_are_validated_with_the_field_named() -> None:
+    assert dataclasses.replace(SearchRanges(), brake_time_s=(0.5, 2.0)).brake_time_s == (0.5, 2.0)
+    for name, bad, message in (("gamma_m", (0.0, 0.2), "ranges.gamma_m must have low > 0"),
+                               ("brake_time_s", (2.0, 1.0), "ranges.brake_time_s must be"),
+                               ("brake_margin_m", (-0.1, 0.1), "ranges.brake_margin_m"),
+                               ("swept_fraction", (0.0, 1.5), "ranges.swept_fraction must have "
+                                                              "high <= 1"),
+                               ("pass_bearing_rad", (0.0, np.pi / 2),
+                                "ranges.pass_bearing_rad must have high < 1.5708")):
+        with pytest.raises(ValueError, match=message.replace("(", r"\(")):
+            SearchRanges(**{name: bad})
+
+
+def test_a_narrower_search_range_narrows_the_codec() -> None:
+    limits = ControllerLimits(ranges=dataclasses.replace(SearchRanges(), brake_time_s=(0.5, 1.0)))
+    codec = ParamCodec(limits)
+    u = np.random.default_rng(3).uniform(size=(32, codec.dim))
+    brake = codec.decode(u).brake_time_s
+    assert brake.min() >= 0.5 and brake.max() <= 1.0
+    np.testing.assert_allclose(codec.encode(codec.decode(u)), u, atol=1e-9)

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from fuzzynav.params import SearchRanges
 from fuzzynav.robot import LidarParams, RobotParams
 from fuzzynav.sim.perception import PerceptionParams
 from tuning._validate import ConfigError, Named, VariantRegistry, from_data, spec, to_data
@@ -218,6 +219,9 @@ class ControllerConfig:
     # fitted to by constrained least squares before the search; null: no fitting
     imitate: str | None = None
     imitate_scenarios: int = spec(8, ge=1)  # scenarios the demonstration drives
+    # [low, high] searched for each tuned navigator scalar, by its field name; the fields,
+    # defaults, units and limits are declared once in fuzzynav.params.NavigatorScalars
+    ranges: SearchRanges = SearchRanges()
 
     def __post_init__(self) -> None:
         if self.start != "paper" and not self.start.endswith(".json"):
@@ -363,7 +367,8 @@ def config_from_data(data: Any, base_dir: Path | None = None) -> TuneConfig:
             path = base_dir / path
         if not path.is_file():
             raise ConfigError(f"controller.start: no such file {str(path)!r}")
-        config = dataclasses.replace(config, controller=ControllerConfig(start=str(path)))
+        config = dataclasses.replace(config, controller=dataclasses.replace(
+            config.controller, start=str(path)))
     return config
 
 

@@ -171,8 +171,9 @@ def build_objective(config: TuneConfig) -> BatchObjective:
 
 
 def controller_limits(config: TuneConfig) -> ControllerLimits:
-    """The feasible set of controllers for the config's robot."""
-    return ControllerLimits(max_wheel_speed_mps=config.robot.max_wheel_speed_mps)
+    """The feasible set of controllers for the config's robot and search ranges."""
+    return ControllerLimits(max_wheel_speed_mps=config.robot.max_wheel_speed_mps,
+                            ranges=config.controller.ranges)
 
 
 def start_vector(config: TuneConfig) -> np.ndarray:

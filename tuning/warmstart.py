@@ -18,7 +18,7 @@ consequents of one fit, M labels of a variable.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, fields, replace
+from dataclasses import fields, replace
 
 import cvxpy as cp
 import numpy as np
@@ -33,6 +33,7 @@ from fuzzynav.params import (
     DISTANCE_LABELS,
     OBSTACLE_SPEED_LABELS,
     POSITION_LABELS,
+    BlockBounds,
     ControllerLimits,
     ControllerParams,
     ParamCodec,
@@ -55,46 +56,9 @@ _OAFLC_FIELDS = ("oaflc_side_speed", "oaflc_behind_speed", "oaflc_behind_axis_sp
 # -- the feasible set --------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
-class _Bounds:
-    """The feasible set of one field of ControllerParams, in its physical units."""
-
-    field: str
-    low: float
-    high: float
-    gap: float | None  # ordered along the last axis, at least this far apart; None: a plain box
-
-
-def _feasible_set(limits: ControllerLimits) -> tuple[_Bounds, ...]:
-    """What ``ParamCodec(limits)`` decodes to, field by field (a test checks the two agree).
-
-    The fuzzy systems' fields are spelled out; the zone and navigation scalars (gamma, the
-    horizon, ...) are boxes whose ends are read from the codec, so a scalar it gains is covered.
-    """
-    g = limits.angle_gap_rad
-    v = limits.max_wheel_speed_mps
-    # Upper halves of symmetric angles: the mirrored innermost pair is g apart too.
-    angle = (g / 2, np.pi - g / 2, g)
-    systems = (
-        _Bounds("tflc_angle_pts", *angle),
-        _Bounds("tflc_distance_pts", 0.0, limits.distance_max_m, limits.distance_gap_m),
-        _Bounds("tflc_outer_speed", 0.0, v, 0.0),  # non-decreasing along the distance labels
-        _Bounds("tflc_turn_ratio", limits.min_turn_ratio, limits.max_turn_ratio, None),
-        _Bounds("oaflc_speed_pts", 0.0, limits.obstacle_speed_max_mps, limits.speed_gap_mps),
-        _Bounds("oaflc_position_pts", *angle),
-        _Bounds("oaflc_deflection_pts", *angle),
-        _Bounds("oaflc_side_speed", 0.0, v, None),
-        _Bounds("oaflc_behind_speed", 0.0, v, None),
-        _Bounds("oaflc_behind_axis_speed", 0.0, v, None),
-    )
-    codec = ParamCodec(limits)
-    lowest, highest = codec.decode(np.zeros(codec.dim)), codec.decode(np.ones(codec.dim))
-    scalars = tuple(
-        _Bounds(f.name, float(getattr(lowest, f.name)), float(getattr(highest, f.name)), None)
-        for f in fields(ControllerParams)
-        if np.ndim(getattr(lowest, f.name)) == 0
-    )
-    return systems + scalars
+def _feasible_set(limits: ControllerLimits) -> tuple[BlockBounds, ...]:
+    """What ``ParamCodec(limits)`` decodes to, field by field: the codec's own bounds."""
+    return ParamCodec(limits).bounds
 
 
 def _scalar_fields() -> tuple[str, ...]:
@@ -155,7 +119,7 @@ def project_params(raw: ControllerParams, limits: ControllerLimits) -> Controlle
     return ControllerParams(**out)
 
 
-def _is_feasible(x: np.ndarray, b: _Bounds) -> bool:
+def _is_feasible(x: np.ndarray, b: BlockBounds) -> bool:
     tol = _FEASIBLE_TOL * max(1.0, b.high - b.low)
     ok = bool(np.all(x >= b.low - tol) and np.all(x <= b.high + tol))
     if b.gap is not None and x.shape[-1] > 1:
@@ -163,7 +127,7 @@ def _is_feasible(x: np.ndarray, b: _Bounds) -> bool:
     return ok
 
 
-def _project_field(x: np.ndarray, b: _Bounds) -> np.ndarray:
+def _project_field(x: np.ndarray, b: BlockBounds) -> np.ndarray:
     """The projection of one field's values (any shape; ordered fields along the last axis)."""
     if b.gap is None or x.shape[-1] < 2:
         return np.clip(x, b.low, b.high)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fuzzynav.params import ControllerParams
+from fuzzynav.params import NAVIGATOR_PARAMS, ControllerParams
 
 __all__ = ["paper_baseline"]
 
@@ -60,15 +60,11 @@ def paper_baseline() -> ControllerParams:
         oaflc_behind_speed=np.full((2, 3, 2), 0.40),
         # Behind, theta_o 180 (moving away) and 360 (catching up): straight, faster if caught up.
         oaflc_behind_axis_speed=np.array([[0.40, 0.45], [0.40, 0.50]]),
-        gamma_m=np.array(0.2),  # the paper's safety factor [m]
-        horizon_s=np.array(2.0),  # the paper's collision prediction time dt [s]
-        # The passing side: an obstacle that would pass within 5 cm of dead centre is passed
-        # keeping right, and one ahead is fed at least 20 deg to its side, past the +-10 deg
-        # transition of P_o (a mirror-symmetric rule table alone would drive straight at it).
-        pass_bias_m=np.array(0.05),
-        pass_bearing_rad=np.array(np.radians(20.0)),
-        obstacle_radius_m=np.array(0.8),  # the paper's R_o [m]
-        swept_fraction=np.array(0.0),  # the paper's zones: R2 = V dt alone
-        brake_time_s=np.array(0.0),  # the paper has no speed cap near obstacles
-        brake_margin_m=np.array(0.0),
+        # The zones' and the brake's scalars take their declared paper values
+        # (fuzzynav.params.NavigatorScalars): the paper's gamma 0.2 m, dt 2 s and R_o 0.8 m,
+        # its zones (R2 = V dt alone) and no speed cap near obstacles. The passing side: an
+        # obstacle that would pass within 5 cm of dead centre is passed keeping right, and one
+        # ahead is fed at least 20 deg to its side, past the +-10 deg transition of P_o (a
+        # mirror-symmetric rule table alone would drive straight at it).
+        **{p.name: np.array(p.paper) for p in NAVIGATOR_PARAMS},
     )

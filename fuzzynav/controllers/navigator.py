@@ -34,7 +34,8 @@ from fuzzynav.controllers.obstacles import ObstacleEstimates
 from fuzzynav.controllers.tflc import build_tflc, tflc_inputs
 from fuzzynav.controllers.zones import along_lateral, hull_contains_along, zone_radii
 from fuzzynav.fis import FuzzySystem, evaluate, take_rows
-from fuzzynav.params import ControllerLimits, ControllerParams
+from fuzzynav.params import NAVIGATOR_PARAMS, ControllerLimits, ControllerParams, NavigatorScalars
+from fuzzynav.robot import RobotParams
 
 __all__ = [
     "MODE_ARRIVED",
@@ -77,46 +78,34 @@ class NavigatorInputs:
 
 
 @dataclass(frozen=True)
-class FuzzyNavigator:
+class FuzzyNavigator(NavigatorScalars):
     """TFLC + OAFLC + zones for a batch of B controllers (one per episode, or one shared).
 
-    The fuzzy systems and zone parameters may carry a leading B axis (one candidate controller
-    per episode) or none (one controller for the whole batch).
+    The fuzzy systems and the tuned scalars (``NavigatorScalars``: gamma_m, horizon_s,
+    pass_bias_m, pass_bearing_rad, obstacle_radius_m, swept_fraction, brake_time_s,
+    brake_margin_m) may carry a leading B axis (one candidate controller per episode) or none
+    (one controller for the whole batch).
     """
 
     tflc: FuzzySystem
     oaflc: FuzzySystem
-    gamma_m: np.ndarray  # (B?,) safety factor, Eq. (10) [m]
-    horizon_s: np.ndarray  # (B?,) collision prediction time dt, Eqs. (11)-(14) [s]
-    pass_bias_m: np.ndarray  # (B?,) the closest-approach offset is read this far left [m]
-    pass_bearing_rad: np.ndarray  # (B?,) least |P_o| fed for an obstacle ahead [rad]
-    brake_time_s: np.ndarray = 0.0  # (B?,) forward speed <= free travel ahead / this; 0: off [s]
-    brake_margin_m: np.ndarray = 0.0  # (B?,) the free travel stops this short of contact [m]
-    obstacle_speed_max_mps: float = 0.3  # V_omax, Eq. (12) [m/s]
-    robot_radius_m: float = 0.2  # R_p [m]
-    obstacle_radius_m: np.ndarray = 0.8  # (B?,) R_o, Eq. (10): zones assume at least this [m]
-    swept_fraction: np.ndarray = 0.0  # (B?,) kappa: the second disc is R2 + kappa R1 [-]
+    obstacle_speed_max_mps: float = ControllerLimits.obstacle_speed_max_mps  # V_omax, Eq. (12)
+    robot_radius_m: float = RobotParams.radius_m  # R_p [m]
 
     @staticmethod
     def from_params(
         params: ControllerParams,
         limits: ControllerLimits,
-        robot_radius_m: float = 0.2,
+        robot_radius_m: float = RobotParams.radius_m,
     ) -> FuzzyNavigator:
         """The navigator of decoded parameters (a batch of them if they carry a P axis)."""
         return FuzzyNavigator(
             tflc=build_tflc(params, limits),
             oaflc=build_oaflc(params, limits),
-            gamma_m=np.asarray(params.gamma_m, dtype=float),
-            horizon_s=np.asarray(params.horizon_s, dtype=float),
-            pass_bias_m=np.asarray(params.pass_bias_m, dtype=float),
-            pass_bearing_rad=np.asarray(params.pass_bearing_rad, dtype=float),
-            brake_time_s=np.asarray(params.brake_time_s, dtype=float),
-            brake_margin_m=np.asarray(params.brake_margin_m, dtype=float),
             obstacle_speed_max_mps=limits.obstacle_speed_max_mps,
             robot_radius_m=robot_radius_m,
-            obstacle_radius_m=np.asarray(params.obstacle_radius_m, dtype=float),
-            swept_fraction=np.asarray(params.swept_fraction, dtype=float),
+            **{p.name: np.asarray(getattr(params, p.name), dtype=float)
+               for p in NAVIGATOR_PARAMS},
         )
 
     def inputs(

@@ -34,8 +34,11 @@ from fuzzynav.controllers.oaflc import STATIC_SPEED_MPS
 from fuzzynav.controllers.obstacles import ObstacleEstimates
 from fuzzynav.fis import FuzzySystem
 from fuzzynav.fis.membership import trapezoid_slopes
+from fuzzynav.params import NAVIGATOR_PARAMS
 
 __all__ = ["PackedNavigator", "pack", "step"]
+
+_BRAKE_TIME = [p.name for p in NAVIGATOR_PARAMS].index("brake_time_s")  # its zone column
 
 
 
@@ -67,8 +70,7 @@ class PackedSystem:
 class PackedNavigator:
     tflc: PackedSystem
     oaflc: PackedSystem
-    zone: np.ndarray  # (P, 8) gamma, dt, pass bias, pass bearing, brake time, brake margin,
-    # R_o, kappa
+    zone: np.ndarray  # (P, 8) the tuned scalars in fuzzynav.params.NAVIGATOR_PARAMS' order
     obstacle_speed_max_mps: float
     robot_radius_m: float
     any_brake: bool  # some row brakes: every row's wheels are then recomposed, as the reference
@@ -113,10 +115,8 @@ def _pack_system(system: FuzzySystem) -> PackedSystem:
 def pack(navigator: FuzzyNavigator) -> PackedNavigator:
     """The navigator's systems and zone parameters as the compiled step reads them (once per
     navigator, not per step)."""
-    fields = (navigator.gamma_m, navigator.horizon_s, navigator.pass_bias_m,
-              navigator.pass_bearing_rad, navigator.brake_time_s, navigator.brake_margin_m,
-              navigator.obstacle_radius_m, navigator.swept_fraction)
-    values = [np.atleast_1d(np.asarray(v, dtype=float)) for v in fields]
+    values = [np.atleast_1d(np.asarray(getattr(navigator, p.name), dtype=float))
+              for p in NAVIGATOR_PARAMS]
     rows = max(v.shape[0] for v in values)
     zone = np.stack([np.broadcast_to(v, (rows,)) for v in values], axis=1)  # (P, 8)
     return PackedNavigator(
@@ -125,7 +125,7 @@ def pack(navigator: FuzzyNavigator) -> PackedNavigator:
         zone=np.ascontiguousarray(zone),
         obstacle_speed_max_mps=float(navigator.obstacle_speed_max_mps),
         robot_radius_m=float(navigator.robot_radius_m),
-        any_brake=bool((zone[:, 4] > 0).any()),
+        any_brake=bool((zone[:, _BRAKE_TIME] > 0).any()),
     )
 
 
@@ -275,8 +275,9 @@ def _step(pose, speed, target, arrived, centre, radius_k, velocity, valid, zone,
     out, blend = np.empty(2), np.empty(2)
     for b in range(batch):
         z = zone[b % z_rows]
+        # NAVIGATOR_PARAMS' order (pack); tests/sim/test_numba_navigator.py holds the two to it
         gamma, horizon, bias, least = z[0], z[1], z[2], z[3]
-        brake, margin, r_o, kappa = z[4], z[5], z[6], z[7]
+        r_o, kappa, brake, margin = z[4], z[5], z[6], z[7]
         px, py, heading = pose[b, 0], pose[b, 1], pose[b, 2]
         cos_h, sin_h = math.cos(heading), math.sin(heading)
         robot_speed = max(speed[b], 0.0)

@@ -166,3 +166,25 @@ def test_configs_load_without_the_heavy_dependencies() -> None:
             "heavy = {'optuna', 'joblib', 'matplotlib', 'cvxpy'} & set(sys.modules)\n"
             "assert not heavy, heavy\n")
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_search_ranges_are_set_from_yaml_and_validated() -> None:
+    from fuzzynav.params import SearchRanges
+    from tuning.objective import controller_limits
+
+    base = {"name": "x", "scenarios": {"generators": [{"type": "warehouse"}]}}
+    assert config_from_data(base).controller.ranges == SearchRanges()  # the declared defaults
+    config = config_from_data({**base, "controller": {"ranges": {"brake_time_s": [0.5, 2.0]}}})
+    assert config.controller.ranges.brake_time_s == (0.5, 2.0)
+    assert controller_limits(config).ranges.brake_time_s == (0.5, 2.0)
+    assert load_config_text(dump_config(config)).controller.ranges == config.controller.ranges
+    for bad, message in (({"brake_time_s": [2.0, 1.0]}, "controller.ranges.brake_time_s must be"),
+                         ({"gamma_m": [0.0, 0.1]}, "controller.ranges.gamma_m must have low > 0"),
+                         ({"kappa": [0, 1]}, "controller.ranges.kappa is not a known field"),
+                         ({"swept_fraction": [0.0, 2.0]}, "controller.ranges.swept_fraction")):
+        with pytest.raises(ConfigError, match=message):
+            config_from_data({**base, "controller": {"ranges": bad}})
+
+
+def load_config_text(text: str):
+    return config_from_data(yaml.safe_load(text))

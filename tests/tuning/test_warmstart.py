@@ -139,10 +139,10 @@ def test_values_out_of_range_go_to_the_nearest_bound() -> None:
     np.testing.assert_allclose(out.tflc_angle_pts[:-1], base.tflc_angle_pts[:-1], atol=1e-9)
     np.testing.assert_allclose(out.tflc_turn_ratio,
                                [LIMITS.max_turn_ratio, 0.35, LIMITS.min_turn_ratio])
-    assert float(out.gamma_m) == LIMITS.gamma_range_m[1]
-    assert float(out.horizon_s) == LIMITS.horizon_range_s[0]
-    assert float(out.pass_bias_m) == LIMITS.pass_bias_range_m[0]
-    assert float(out.pass_bearing_rad) == LIMITS.pass_bearing_range_rad[1]
+    assert float(out.gamma_m) == LIMITS.ranges.gamma_m[1]
+    assert float(out.horizon_s) == LIMITS.ranges.horizon_s[0]
+    assert float(out.pass_bias_m) == LIMITS.ranges.pass_bias_m[0]
+    assert float(out.pass_bearing_rad) == LIMITS.ranges.pass_bearing_rad[1]
 
 
 def test_a_speed_run_that_falls_with_distance_pools_to_its_mean() -> None:
@@ -196,7 +196,7 @@ def test_projection_of_a_batch_is_row_by_row() -> None:
     batch = CODEC.decode(np.random.default_rng(5).uniform(size=(2, CODEC.dim)))
     bad = replace(batch, gamma_m=np.array([1.0, 0.0]))
     out = project_params(bad, LIMITS)
-    np.testing.assert_allclose(out.gamma_m, LIMITS.gamma_range_m[::-1])
+    np.testing.assert_allclose(out.gamma_m, LIMITS.ranges.gamma_m[::-1])
     _assert_params_close(out.row(1), project_params(bad.row(1), LIMITS), atol=0)
 
 
@@ -256,7 +256,7 @@ def test_an_infeasible_file_is_projected() -> None:
     ctrl = ControllerFile.from_params(base, LIMITS)
     nav = replace(ctrl.navigation, gamma_m=0.9)  # beyond the range of gamma
     out = params_from_controller_file(replace(ctrl, navigation=nav), LIMITS)
-    assert float(out.gamma_m) == LIMITS.gamma_range_m[1]
+    assert float(out.gamma_m) == LIMITS.ranges.gamma_m[1]
     CODEC.encode(out)
 
 
