@@ -13,7 +13,7 @@ import itertools
 import json
 import math
 import reprlib
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +30,7 @@ from fuzzynav.params import (
 )
 from fuzzynav.robot import LidarParams, RobotParams
 from fuzzynav.sim.perception import PerceptionParams
+from fuzzynav.sim.rollout import RolloutConfig
 
 __all__ = [
     "FORMAT",
@@ -92,6 +93,30 @@ class ControllerFile:
             robot_radius_m=self.robot.radius_m,
             **{p.name: np.asarray(getattr(nav, p.name)) for p in NAVIGATOR_PARAMS},
         )
+
+    def perception_params(self) -> PerceptionParams:
+        """The perception settings of the file, its lidar's range limits included."""
+        return perception_params(self.lidar, self.perception)
+
+    def rollout_config(self, base: RolloutConfig | None = None) -> RolloutConfig:
+        """The simulator settings this file implies (its robot, lidar, perception and route
+        following), over ``base``'s time limit, noise and backend: a controller runs under
+        the robot it was tuned for. The inverse of :meth:`settings_of`."""
+        nav = self.navigation
+        return replace(base or RolloutConfig(), robot=self.robot, lidar=self.lidar,
+                       perception=self.perception_params(), reach_m=nav.waypoint_reach_m,
+                       goal_tolerance_m=nav.goal_tolerance_m)
+
+    @staticmethod
+    def settings_of(config: RolloutConfig) -> dict[str, Any]:
+        """What a file records of the simulator settings ``config`` (robot, lidar, perception
+        without the lidar's range limits, which it takes at run time, and route following), as
+        the keyword arguments of :meth:`from_params`; :meth:`rollout_config` reads them back."""
+        perception = {k: v for k, v in asdict(config.perception).items()
+                      if k not in ("range_min_m", "range_max_m")}
+        return {"robot": config.robot, "lidar": config.lidar, "perception": perception,
+                "navigation": NavigationParams(waypoint_reach_m=config.reach_m,
+                                               goal_tolerance_m=config.goal_tolerance_m)}
 
     @staticmethod
     def from_params(

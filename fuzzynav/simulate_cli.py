@@ -11,7 +11,6 @@ obstacles' paths, and the zones where the controller switched.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import sys
 from pathlib import Path
 
@@ -39,11 +38,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from fuzzynav.controller_file import ControllerFileError, load_controller
-    from fuzzynav.controllers import FuzzyNavigator, paper_baseline
+    from fuzzynav.controller_file import ControllerFile, ControllerFileError, load_controller
+    from fuzzynav.controllers import paper_baseline
     from fuzzynav.params import ControllerLimits
-    from fuzzynav.plots.trajectory import ZoneStyle, animate_episode, plot_episode
-    from fuzzynav.runtime import perception_params
+    from fuzzynav.plots.trajectory import animate_episode, plot_episode
     from fuzzynav.sim.policies import navigator_policy
     from fuzzynav.sim.rollout import RolloutConfig, rollout
     try:
@@ -52,40 +50,19 @@ def run(args: argparse.Namespace) -> int:
         message = exc.args[0] if isinstance(exc, KeyError) else str(exc)
         print(f"fuzzynav simulate: {message}", file=sys.stderr)
         return 2
-    config = RolloutConfig(max_time_s=args.max_time, record=True)
     if args.controller is None:
-        params = paper_baseline()
-        nav = FuzzyNavigator.from_params(params, ControllerLimits())
-        zones = ZoneStyle(
-            obstacle_radius_m=float(params.obstacle_radius_m),
-            gamma_m=float(params.gamma_m),
-            horizon_s=float(params.horizon_s),
-        )
+        ctrl = ControllerFile.from_params(paper_baseline(), ControllerLimits())
         name = "paper baseline"
     else:
         try:
             ctrl = load_controller(args.controller)
+            ctrl.perception_params()
         except ControllerFileError as exc:
             print(f"fuzzynav simulate: {exc}", file=sys.stderr)
             return 2
-        nav = ctrl.navigator()
-        n = ctrl.navigation
-        config = dataclasses.replace(
-            config,
-            robot=ctrl.robot,
-            lidar=ctrl.lidar,
-            perception=perception_params(ctrl),
-            reach_m=n.waypoint_reach_m,
-            goal_tolerance_m=n.goal_tolerance_m,
-        )
-        zones = ZoneStyle(
-            obstacle_radius_m=n.obstacle_radius_m,
-            robot_radius_m=ctrl.robot.radius_m,
-            gamma_m=n.gamma_m,
-            horizon_s=n.horizon_s,
-            obstacle_speed_max_mps=n.obstacle_speed_max_mps,
-        )
         name = args.controller.name
+    nav = ctrl.navigator()
+    config = ctrl.rollout_config(RolloutConfig(max_time_s=args.max_time, record=True))
     world = scenario.generate(scenario_params, 1, np.random.default_rng(args.seed))
     result = rollout(world, navigator_policy(nav), config, rng=args.seed)
     m = result.metrics
@@ -94,11 +71,11 @@ def run(args: argparse.Namespace) -> int:
         f"{args.scenario} (seed {args.seed}), {name}: {outcome}, path ratio {m.path_ratio[0]:.2f}"
     )
     out = args.out or Path(f"{Path(args.scenario).stem}.png")
-    plot_episode(world, result.trajectory, 0, out, zones=zones, title=title)
+    plot_episode(world, result.trajectory, 0, out, zones=nav, title=title)
     print(f"{title}\nwrote {out}")
     if args.gif:
         gif = out.with_suffix(".gif")
-        animate_episode(world, result.trajectory, gif)
+        animate_episode(world, result.trajectory, gif, robot_radius_m=ctrl.robot.radius_m)
         print(f"wrote {gif}")
     return 0
 
@@ -110,7 +87,22 @@ def _scenario(name: str):
     if not name.endswith((".yaml", ".yml")):
         scenario = get_scenario(name)
         return scenario, scenario.params_type()
-    from tuning.config import load_config
+    # A tuning config's first generator, read with the library's own validator (a relative map
+    # path is the config's folder's, as the tuning config has it).
+    import yaml
 
-    generator = load_config(name).scenarios.generators[0]
-    return get_scenario(generator.type), generator.params
+    from fuzzynav.validate import ValidationError, from_data
+
+    path = Path(name)
+    data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    generators = (data.get("scenarios") or {}).get("generators") if isinstance(data, dict) else None
+    if not isinstance(generators, list) or not generators:
+        raise ValueError(f"{name}: scenarios.generators must be a non-empty list")
+    entry = {"type": generators[0]} if isinstance(generators[0], str) else dict(generators[0])
+    if isinstance(entry.get("map"), str) and not Path(entry["map"]).is_absolute():
+        entry["map"] = str(path.parent / entry["map"])
+    scenario = get_scenario(str(entry.pop("type", "")))
+    try:
+        return scenario, from_data(scenario.params_type, entry, "scenarios.generators[0]")
+    except ValidationError as exc:
+        raise ValueError(f"{name}: {exc}") from exc

@@ -186,3 +186,35 @@ def test_least_free_width_is_the_aisle_width_down_an_aisle() -> None:
     p = AislesParams(aisle_width_m=(1.5, 1.5), cross_aisle_width_m=(2.0, 2.0), n_pillars=(0, 0))
     world = get_scenario("aisles").generate(p, 4, 0)
     np.testing.assert_allclose(difficulty(world)["least_free_width_m"], 1.5, atol=1e-9)
+
+
+def test_a_controller_file_runs_under_its_own_robot(setup, tmp_path: Path) -> None:
+    """The file's robot, lidar and perception, not the config's, drive its episodes; the
+    config gives the scenarios, the time limit and the noise."""
+    from fuzzynav.evaluation import controller_contender
+    from fuzzynav.robot import LidarParams, RobotParams
+
+    config_path, _ = setup
+    config = load_config(config_path)
+    robot = RobotParams(radius_m=0.25, track_width_m=0.4, max_wheel_speed_mps=0.7)
+    lidar = LidarParams(n_beams=24)
+    own = tmp_path / "own_robot.json"
+    save_controller(own, ControllerFile.from_params(
+        paper_baseline(), ControllerLimits(max_wheel_speed_mps=0.7), robot=robot, lidar=lidar,
+        perception={"n_slots": 5}))
+    base = rollout_config(config)
+    settings = controller_contender(own).settings(base)
+    assert settings.robot == robot and settings.lidar == lidar
+    assert settings.perception.n_slots == 5 and settings.perception.range_max_m == 12.0
+    assert settings.max_time_s == base.max_time_s and settings.sensor_noise == base.sensor_noise
+    assert base.robot == RobotParams()  # the config's robot differs
+    # the inverse: the settings a file records give back the same rollout settings
+    file = ControllerFile.from_params(paper_baseline(), ControllerLimits(),
+                                      **ControllerFile.settings_of(settings))
+    assert file.rollout_config(base) == settings
+    seeds, kinds = split_scenarios(config, "test", 2)
+    gens = tuple((g.type, g.params) for g in config.scenarios.generators)
+    run = evaluate_contenders([controller_contender(own)], gens, base, seeds, kinds, show=1,
+                              progress=False)
+    _, trajectory = run.shown["own_robot"]
+    assert trajectory.perceived[0].valid.shape[1] == 5  # its own perception's slots

@@ -70,7 +70,7 @@ class BaselineEpisodes:
     def run(self, X: np.ndarray, seeds: np.ndarray, kinds: np.ndarray | None = None,
             record: bool = False) -> tuple[World, RolloutResult]:
         """The rollout of every candidate on every scenario, candidate index outer."""
-        from tuning.simulation import scenario_batch
+        from fuzzynav.sim.scenarios import scenario_batch
 
         X = np.atleast_2d(np.asarray(X, dtype=float))
         seeds = np.asarray(seeds, dtype=np.uint64)

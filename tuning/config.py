@@ -336,6 +336,15 @@ class TuneConfig:
     def __post_init__(self) -> None:
         if not _NAME.match(self.name):
             raise ValueError(f"name must be letters, digits, '_', '-' or '.', got {self.name!r}")
+        for i, generator in enumerate(self.scenarios.generators):
+            # a generator lays its scenarios out (start clear of obstacles, room to pass) for
+            # a robot: the one that drives them
+            radius = getattr(generator.params, "robot_radius_m", None)
+            if radius is not None and radius != self.robot.radius_m:
+                raise ValueError(
+                    f"scenarios.generators[{i}].robot_radius_m is {radius} but robot.radius_m "
+                    f"is {self.robot.radius_m}: scenarios must be laid out for the robot that "
+                    "drives them (give the generator the robot's radius)")
 
     @property
     def run_dir(self) -> Path:

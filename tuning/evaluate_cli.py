@@ -22,7 +22,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mppi-weights", metavar="PATH",
                         help="tuned MPPI weights (default: <run dir>/mppi.json if it exists, "
                              "else nav2's defaults)")
-    parser.add_argument("--config", required=True, help="YAML config: scenarios, robot, lidar")
+    parser.add_argument("--config", required=True,
+                        help="YAML config: scenarios, time limit, noise, and the robot the "
+                             "baselines drive (a controller file drives its own robot, lidar "
+                             "and perception)")
     parser.add_argument("--split", choices=("train", "validation", "test"), default="test")
     parser.add_argument("--episodes", type=int, metavar="N",
                         help="the first N scenarios of the split (default: all of it)")

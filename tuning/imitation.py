@@ -17,8 +17,8 @@ from fuzzynav.controllers.navigator import FuzzyNavigator
 from fuzzynav.params import ControllerLimits, ControllerParams
 from fuzzynav.sim.noise import ScenarioNoise
 from fuzzynav.sim.rollout import Action, Observation, rollout
+from fuzzynav.sim.scenarios import scenario_batch, scenario_seeds
 from tuning.config import ConfigError, TuneConfig
-from tuning.parallel import scenario_seeds
 from tuning.warmstart import fit_consequents
 
 __all__ = ["demonstration", "imitation_start"]
@@ -32,7 +32,7 @@ def demonstration(
     """Drive ``config.controller.imitate`` through ``config.controller.imitate_scenarios``
     scenarios and return the TFLC and OAFLC inputs with the wheel speeds it commanded."""
     from fuzzynav.baselines import get_baseline
-    from tuning.simulation import rollout_config, scenario_batch
+    from tuning.simulation import rollout_config
 
     name = config.controller.imitate
     try:

@@ -9,7 +9,6 @@ where the simulator, the parameter codec and the baseline controller are wired i
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -21,15 +20,16 @@ import numpy as np
 from fuzzynav import __version__
 from fuzzynav.controller_file import (
     ControllerFile,
-    NavigationParams,
     load_controller,
     save_controller,
 )
 from fuzzynav.controllers.baseline import paper_baseline
+from fuzzynav.controllers.navigator import FuzzyNavigator
 from fuzzynav.params import ControllerLimits, ParamCodec
+from fuzzynav.sim.scenarios import scenario_seeds
 from tuning.config import ScenariosConfig, TuneConfig, config_record
 from tuning.cost import objective_values, summarise
-from tuning.parallel import EpisodeFn, benchmark_generation, run_batch, scenario_seeds
+from tuning.parallel import EpisodeFn, benchmark_generation, run_batch
 from tuning.simulation import rollout_config
 
 __all__ = [
@@ -206,8 +206,7 @@ class RunPictures:
 
     def __call__(self, x: np.ndarray, x0: np.ndarray, run_dir: Path, test_seed: int) -> list[Path]:
         from fuzzynav.plots.membership import plot_membership_functions, plot_rule_tables
-        from fuzzynav.plots.trajectory import ZoneStyle, plot_episode
-        from tuning.parallel import scenario_seeds
+        from fuzzynav.plots.trajectory import plot_episode
 
         codec = ParamCodec(self.episodes.limits)
         tuned, start = codec.decode(x), codec.decode(x0)
@@ -228,13 +227,8 @@ class RunPictures:
         world, result = self.episodes.run(np.vstack([x, x0]), seeds, kinds, record=True)
         m = result.metrics
         for i, (label, params) in enumerate((("tuned", tuned), ("start", start))):
-            zones = ZoneStyle(
-                obstacle_radius_m=float(params.obstacle_radius_m),
-                robot_radius_m=self.episodes.rollout_config.robot.radius_m,
-                gamma_m=float(params.gamma_m),
-                horizon_s=float(params.horizon_s),
-                obstacle_speed_max_mps=codec.limits.obstacle_speed_max_mps,
-            )
+            zones = FuzzyNavigator.from_params(params, codec.limits,
+                                               self.episodes.rollout_config.robot.radius_m)
             for j in range(len(seeds)):
                 b = i * len(seeds) + j
                 outcome = (
@@ -262,15 +256,6 @@ class ControllerExporter:
     def __call__(self, x: np.ndarray, path: Path, provenance: dict | None = None) -> None:
         limits = controller_limits(self.config)
         params = ParamCodec(limits).decode(np.asarray(x, dtype=float))
-        sim = self.config.simulation
-        perception = {
-            k: v
-            for k, v in dataclasses.asdict(sim.perception).items()
-            if k not in ("range_min_m", "range_max_m")
-        }  # the lidar's, at run time
-        navigation = NavigationParams(
-            waypoint_reach_m=sim.reach_m, goal_tolerance_m=sim.goal_tolerance_m
-        )
         prov = {
             "config": config_record(self.config),
             "fuzzynav_version": __version__,
@@ -279,10 +264,7 @@ class ControllerExporter:
         ctrl = ControllerFile.from_params(
             params,
             limits,
-            robot=self.config.robot,
-            lidar=self.config.lidar,
-            navigation=navigation,
-            perception=perception,
+            **ControllerFile.settings_of(rollout_config(self.config)),
             provenance=prov,
         )
         save_controller(path, ctrl)

@@ -19,4 +19,4 @@ _GAIN_PER_RAD = 1.5  # angular speed per radian of bearing error [1/s]
 def straight_policy(robot: RobotParams) -> Policy:
     """Go-to-target at 80 % of ``robot``'s wheel-speed limit, on the estimated pose."""
     return go_to_target_policy(speed_mps=_SPEED_FRACTION * robot.max_wheel_speed_mps,
-                               gain_per_rad=_GAIN_PER_RAD, track_width_m=robot.track_width_m)
+                               gain_per_rad=_GAIN_PER_RAD, robot=robot)

@@ -32,7 +32,7 @@ import numpy as np
 from fuzzynav.controllers.oaflc import build_oaflc, oaflc_inputs
 from fuzzynav.controllers.obstacles import ObstacleEstimates
 from fuzzynav.controllers.tflc import build_tflc, tflc_inputs
-from fuzzynav.controllers.zones import along_lateral, hull_contains_along, zone_radii
+from fuzzynav.controllers.zones import along_lateral, hull_contains_along, navigator_zones
 from fuzzynav.fis import FuzzySystem, evaluate, take_rows
 from fuzzynav.params import NAVIGATOR_PARAMS, ControllerLimits, ControllerParams, NavigatorScalars
 from fuzzynav.robot import RobotParams
@@ -128,17 +128,15 @@ class FuzzyNavigator(NavigatorScalars):
         if gamma.ndim:
             gamma, horizon = gamma[:, None], horizon[:, None]  # (B, 1)
         r_o = np.asarray(self.obstacle_radius_m, dtype=float)
-        radius = np.maximum(obstacles.radius_m, r_o[:, None] if r_o.ndim else r_o)  # (B, K)
+        kappa = np.asarray(self.swept_fraction, dtype=float)
         vx, vy = obstacles.velocity_xy[..., 0], obstacles.velocity_xy[..., 1]
         obstacle_speed = np.sqrt(vx * vx + vy * vy)  # (B, K) [m/s]
-        v_omax = self.obstacle_speed_max_mps
         robot_speed = np.maximum(speed_mps, 0.0)[:, None]
-        r1, x, r2 = zone_radii(radius, self.robot_radius_m, gamma, robot_speed, horizon, v_omax)
-        kappa = np.asarray(self.swept_fraction, dtype=float)
-        grow = (kappa[:, None] if kappa.ndim else kappa) * r1  # (B, K) carried-forward disc
-        r2 = r2 + grow
+        radius, r1, x, r2, r2_avoid = navigator_zones(  # (B, K) each
+            obstacles.radius_m, obstacle_speed, robot_speed, self.robot_radius_m, gamma, horizon,
+            r_o[:, None] if r_o.ndim else r_o, kappa[:, None] if kappa.ndim else kappa,
+            self.obstacle_speed_max_mps)
         safe = obstacles.valid & hull_contains_along(along, lateral, r1, x, r2)  # Eqs. (10)-(12)
-        r2_avoid = np.minimum(obstacle_speed, v_omax) * horizon + grow  # Eq. (14)
         avoid = safe & hull_contains_along(along, lateral, r1, x, r2_avoid)
         engaged = avoid.any(axis=1)  # (B,)
 

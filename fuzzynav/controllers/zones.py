@@ -32,7 +32,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["along_lateral", "hull_area", "hull_contains", "hull_contains_along", "zone_radii"]
+__all__ = ["along_lateral", "hull_area", "hull_contains", "hull_contains_along", "navigator_zones",
+           "zone_radii"]
 
 
 def zone_radii(
@@ -48,6 +49,35 @@ def zone_radii(
     x = robot_speed_mps * horizon_s  # Eq. (11)
     r2 = second_speed_mps * horizon_s  # Eq. (12) with V_omax, Eq. (14) with V_o
     return r1, x, r2
+
+
+def navigator_zones(
+    perceived_radius_m: np.ndarray,
+    obstacle_speed_mps: np.ndarray,
+    robot_speed_mps: np.ndarray,
+    robot_radius_m: float,
+    gamma_m: np.ndarray,
+    horizon_s: np.ndarray,
+    obstacle_radius_m: np.ndarray,
+    swept_fraction: np.ndarray,
+    obstacle_speed_max_mps: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The zones the navigator tests an obstacle against, all broadcast together.
+
+    The obstacle counts with the larger of its perceived radius and ``obstacle_radius_m``
+    (R_o); the second disc grows by ``swept_fraction`` R1 (module docstring).
+
+    Returns:
+        (radius, r1, x, r2_safe, r2_avoid): the radius the zones assume [m], R1 (Eq. 10),
+        X (Eq. 11), the safe zone's second radius (Eq. 12) and the avoiding zone's (Eq. 14,
+        V_o capped at V_omax) [m].
+    """
+    radius = np.maximum(perceived_radius_m, obstacle_radius_m)
+    r1, x, r2 = zone_radii(radius, robot_radius_m, gamma_m, robot_speed_mps, horizon_s,
+                           obstacle_speed_max_mps)
+    grow = swept_fraction * r1  # the carried-forward disc
+    r2_avoid = np.minimum(obstacle_speed_mps, obstacle_speed_max_mps) * horizon_s + grow
+    return radius, r1, x, r2 + grow, r2_avoid
 
 
 def hull_contains(

@@ -38,16 +38,22 @@ class Contender:
     make: Callable[[], Policy]
     kind: str = "controller"  # "controller" (a controller file) or "baseline"
     note: str = ""  # where its parameters came from
+    # its own robot, lidar, perception and route following (a controller file's), over the
+    # evaluation's time limit and noise; None: the evaluation's settings
+    settings: Callable[[RolloutConfig], RolloutConfig] | None = None
 
 
 def controller_contender(path: str | Path, name: str | None = None) -> Contender:
-    """A controller file, driven by its own fuzzy systems and zone parameters."""
+    """A controller file, driven by its own fuzzy systems and zone parameters under the robot,
+    lidar and perception it was tuned for (``ControllerFile.rollout_config``)."""
     from fuzzynav.controller_file import load_controller
     from fuzzynav.sim.policies import navigator_policy
 
-    navigator = load_controller(path).navigator()
+    file = load_controller(path)
+    file.perception_params()  # a bad perception section fails here, not mid-evaluation
+    navigator = file.navigator()
     return Contender(name or Path(path).stem, lambda: navigator_policy(navigator),
-                     "controller", str(path))
+                     "controller", str(path), file.rollout_config)
 
 
 def baseline_contender(name: str, robot, weights=None, note: str = "") -> Contender:
@@ -158,12 +164,13 @@ def evaluate_contenders(
     try:
         for c in contenders:
             bar.set_description(c.name)
+            settings = c.settings(rollout_config) if c.settings else rollout_config
             clock = [0.0]
             parts: dict[str, list[np.ndarray]] = {k: [] for k in _METRICS}
             steps = 0
             for s, world in zip(starts, worlds, strict=True):
                 noise = ScenarioNoise(seeds[s:s + chunk], 1)
-                result = rollout(world, _timed(c.make(), clock), rollout_config, noise)
+                result = rollout(world, _timed(c.make(), clock), settings, noise)
                 for key in _METRICS:
                     parts[key].append(np.asarray(getattr(result.metrics, key)))
                 steps += int(result.final.metrics.n_steps.sum())
@@ -180,7 +187,7 @@ def evaluate_contenders(
                 n = min(show, len(seeds))
                 few = take_episodes(worlds[0], slice(0, n)) if n <= worlds[0].batch else \
                     scenario_batch(generators, seeds[:n], kinds[:n])
-                rec = rollout(few, c.make(), dataclasses.replace(rollout_config, record=True),
+                rec = rollout(few, c.make(), dataclasses.replace(settings, record=True),
                               ScenarioNoise(seeds[:n], 1))
                 shown[c.name] = (few, rec.trajectory)
     finally:

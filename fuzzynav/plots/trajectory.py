@@ -1,14 +1,15 @@
 """A scenario like the paper's Fig. 7: the robot's path coloured by the active controller, the
 obstacles' paths, and the safe and avoiding zones drawn where the controller switched.
 
-Zones are drawn from the geometry of Eqs. (10)-(14) at the estimated pose and speed of the switch
-moment: the hull of the disc (P, R1 = R_o + R_p + gamma) and a disc of radius R2 = V_omax dt
-(safe) or R2' = V_o dt (avoiding, V_o of the nearest true obstacle) at X = V_p dt ahead.
+Zones are the ones the navigator tested at the switch moment, computed by the navigator's own
+``fuzzynav.controllers.zones.navigator_zones`` at the estimated pose and speed, for the perceived
+obstacle the OAFLC avoided (or, when it hands back to the TFLC, the nearest one it perceived):
+the hull of the disc (P, R1 = max(perceived radius, R_o) + R_p + gamma) and a disc at
+X = V_p dt ahead of radius V_omax dt (safe) or V_o dt (avoiding), both grown by kappa R1.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
@@ -19,25 +20,21 @@ import numpy as np  # noqa: E402
 from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
-from fuzzynav.controllers.navigator import MODE_NAMES, MODE_OAFLC, MODE_TFLC  # noqa: E402
-from fuzzynav.plots.floor import draw_map
+from fuzzynav.controllers.navigator import (  # noqa: E402
+    MODE_NAMES,
+    MODE_OAFLC,
+    MODE_TFLC,
+    FuzzyNavigator,
+)
+from fuzzynav.controllers.zones import along_lateral, hull_contains_along, navigator_zones  # noqa: E402
+from fuzzynav.plots.floor import draw_map  # noqa: E402
+from fuzzynav.robot import RobotParams  # noqa: E402
 from fuzzynav.sim.rollout import Trajectory  # noqa: E402
 from fuzzynav.sim.world import World  # noqa: E402
 
-__all__ = ["ZoneStyle", "animate_episode", "plot_episode"]
+__all__ = ["animate_episode", "plot_episode", "zone_outlines"]
 
 _MODE_COLOURS = {0: "tab:blue", 1: "tab:red", 2: "tab:green", 3: "tab:gray"}
-
-
-@dataclass(frozen=True)
-class ZoneStyle:
-    """Zone geometry for the drawings (paper defaults)."""
-
-    obstacle_radius_m: float = 0.8  # R_o [m]
-    robot_radius_m: float = 0.2  # R_p [m]
-    gamma_m: float = 0.2  # safety factor [m]
-    horizon_s: float = 2.0  # dt [s]
-    obstacle_speed_max_mps: float = 0.3  # V_omax [m/s]
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> float:
@@ -68,9 +65,12 @@ def _hull_outline(c1, heading, r1, x, r2, n=90) -> np.ndarray:
 
 
 def plot_episode(world: World, trajectory: Trajectory, episode: int = 0,
-                 path: str | Path | None = None, zones: ZoneStyle | None = ZoneStyle(),
+                 path: str | Path | None = None, zones: FuzzyNavigator | None = None,
                  title: str | None = None, show_estimate: bool = True):
-    """Draw one episode; save it as a PNG at ``path`` if given. Returns the Figure."""
+    """Draw one episode; save it as a PNG at ``path`` if given. Returns the Figure.
+
+    ``zones``: the navigator that drove (one controller, or one per episode); its zones are
+    drawn where the controller switched. None: no zones."""
     b = episode
     fig, ax = plt.subplots(figsize=(7, 6))
     if world.grid is not None:
@@ -123,32 +123,54 @@ def plot_episode(world: World, trajectory: Trajectory, episode: int = 0,
     return fig
 
 
-def _draw_zones(ax, trajectory: Trajectory, b: int, i: int, z: ZoneStyle) -> None:
+def zone_outlines(navigator: FuzzyNavigator, trajectory: Trajectory, b: int, i: int
+                  ) -> tuple[np.ndarray, np.ndarray | None]:
+    """(M, 2) closed outlines of the safe and the avoiding zone [m] that ``navigator`` tested in
+    period ``i`` of episode ``b``: for the perceived obstacle in both zones nearest to the
+    robot, else the nearest perceived one (no avoiding zone when it perceived nothing)."""
+
+    def row(value) -> np.ndarray:
+        value = np.asarray(value, dtype=float)
+        return value[b] if value.ndim else value
+
     pose = trajectory.est_pose[b, i]
-    vp = max(float(trajectory.est_speed_mps[b, i]), 0.0)
-    r1 = z.obstacle_radius_m + z.robot_radius_m + z.gamma_m  # Eq. (10)
-    x = vp * z.horizon_s  # Eq. (11)
-    safe = _hull_outline(pose[:2], pose[2], r1, x, z.obstacle_speed_max_mps * z.horizon_s)
-    ax.plot(safe[:, 0], safe[:, 1], color="tab:green", lw=0.8, alpha=0.8)
-    act = trajectory.obstacle_active[b, i]
-    if act.any():
-        xy = trajectory.obstacle_xy[b, i]
-        d = np.where(act, np.hypot(*(xy - pose[:2]).T), np.inf)
-        k = int(np.argmin(d))
-        prev = trajectory.obstacle_xy[b, max(i - 1, 0), k]
-        dt = trajectory.t_s[1] - trajectory.t_s[0] if trajectory.t_s.size > 1 else 1.0
-        vo = min(float(np.hypot(*(xy[k] - prev))) / dt, z.obstacle_speed_max_mps)
-        avoid = _hull_outline(pose[:2], pose[2], r1, x, vo * z.horizon_s)  # Eq. (14)
-        ax.plot(avoid[:, 0], avoid[:, 1], color="tab:red", lw=0.8, ls="--", alpha=0.8)
+    speed = max(float(trajectory.est_speed_mps[b, i]), 0.0)  # V_p [m/s]
+    seen = trajectory.perceived[i]
+    valid = seen.valid[b]
+    velocity = seen.velocity_xy[b]
+    radius, r1, x, r2_safe, r2_avoid = navigator_zones(  # (K,) each
+        np.where(valid, seen.radius_m[b], 0.0), np.hypot(velocity[:, 0], velocity[:, 1]), speed,
+        navigator.robot_radius_m, row(navigator.gamma_m), row(navigator.horizon_s),
+        row(navigator.obstacle_radius_m), row(navigator.swept_fraction),
+        navigator.obstacle_speed_max_mps)
+    if not valid.any():
+        return _hull_outline(pose[:2], pose[2], float(r1[0]), float(x), float(r2_safe[0])), None
+    along, lateral = along_lateral(seen.centre_xy[b], pose[:2], pose[2])
+    avoid = valid & hull_contains_along(along, lateral, r1, x, r2_safe) & hull_contains_along(
+        along, lateral, r1, x, r2_avoid)
+    clear = np.where(avoid if avoid.any() else valid, np.hypot(along, lateral) - radius, np.inf)
+    k = int(np.argmin(clear))
+    return (_hull_outline(pose[:2], pose[2], float(r1[k]), float(x), float(r2_safe[k])),
+            _hull_outline(pose[:2], pose[2], float(r1[k]), float(x), float(r2_avoid[k])))
+
+
+def _draw_zones(ax, trajectory: Trajectory, b: int, i: int, navigator: FuzzyNavigator) -> None:
+    safe, avoid = zone_outlines(navigator, trajectory, b, i)
+    ax.plot(safe[:, 0], safe[:, 1], color="tab:green", lw=0.8, alpha=0.8, gid="safe-zone")
+    if avoid is not None:
+        ax.plot(avoid[:, 0], avoid[:, 1], color="tab:red", lw=0.8, ls="--", alpha=0.8,
+                gid="avoiding-zone")
 
 
 def animate_episode(world: World, trajectory: Trajectory, path: str | Path, episode: int = 0,
-                    stride: int = 2, fps: int = 10) -> None:
-    """An animated GIF of one episode (every ``stride``-th control period)."""
+                    stride: int = 2, fps: int = 10,
+                    robot_radius_m: float = RobotParams.radius_m) -> None:
+    """An animated GIF of one episode (every ``stride``-th control period); the robot is a
+    disc of ``robot_radius_m`` [m]."""
     b = episode
     fig = plot_episode(world, trajectory, b, None, zones=None, show_estimate=False)
     ax = fig.axes[0]
-    robot = plt.Circle(trajectory.pose[b, 0, :2], 0.2, color="tab:blue", alpha=0.6)
+    robot = plt.Circle(trajectory.pose[b, 0, :2], robot_radius_m, color="tab:blue", alpha=0.6)
     ax.add_patch(robot)
     k_valid = np.flatnonzero(world.obstacles.valid[b])
     discs = [plt.Circle((0, 0), world.obstacles.radius_m[b, k], color="tab:orange", alpha=0.6)

@@ -12,6 +12,7 @@ from collections.abc import Callable
 import numpy as np
 
 from fuzzynav.controllers.navigator import MODE_ARRIVED, MODE_TFLC, FuzzyNavigator
+from fuzzynav.robot import RobotParams
 from fuzzynav.sim.backend import resolve_backend
 from fuzzynav.sim.rollout import Action, Observation
 
@@ -19,9 +20,11 @@ __all__ = ["go_to_target_policy", "navigator_policy"]
 
 
 def go_to_target_policy(speed_mps: float = 0.5, gain_per_rad: float = 1.5,
-                        track_width_m: float = 0.36) -> Callable[[Observation], Action]:
+                        robot: RobotParams | None = None) -> Callable[[Observation], Action]:
     """Drive at ``speed_mps`` toward the current waypoint, turning in proportion to the bearing
-    error and slowing down as the error grows; stop on arrival."""
+    error and slowing down as the error grows; stop on arrival. ``robot`` gives the track
+    width (default: ``RobotParams()``)."""
+    track_width_m = (robot or RobotParams()).track_width_m  # [m]
 
     def policy(obs: Observation) -> Action:
         d = obs.target_xy - obs.est_pose[:, :2]  # (B, 2) [m]

@@ -188,3 +188,14 @@ def test_search_ranges_are_set_from_yaml_and_validated() -> None:
 
 def load_config_text(text: str):
     return config_from_data(yaml.safe_load(text))
+
+
+def test_a_generator_laid_out_for_another_robot_is_refused() -> None:
+    base = {"name": "x", "scenarios": {"generators": [{"type": "paper_a"}, {"type": "warehouse"}]}}
+    with pytest.raises(ConfigError, match=r"scenarios.generators\[0\].robot_radius_m is 0.2 but "
+                                          r"robot.radius_m is 0.25"):
+        config_from_data({**base, "robot": {"radius_m": 0.25}})
+    both = {"name": "x", "robot": {"radius_m": 0.25}, "scenarios": {"generators": [
+        {"type": "paper_a", "robot_radius_m": 0.25},
+        {"type": "warehouse", "robot_radius_m": 0.25}]}}
+    assert config_from_data(both).robot.radius_m == 0.25

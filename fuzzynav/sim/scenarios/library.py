@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fuzzynav.params import ControllerLimits
+from fuzzynav.robot import RobotParams
 from fuzzynav.sim.scenarios._build import ObstacleSpec, episode, episode_rngs, validate_episode
 from fuzzynav.sim.scenarios.warehouse import _check, _position_at_zero
 from fuzzynav.sim.world import KIND_PATROL, World, stack_worlds
@@ -41,9 +43,10 @@ class LibraryParams:
     n_chairs: int = 2  # chairs that appear in the robot's aisles
     chair_radius_m: float = 0.3  # [m]
     chair_appear_max_s: float = 25.0  # chairs appear uniformly in [0, this] [s]
-    obstacle_speed_max_mps: float = 0.3  # V_omax: no obstacle moves faster [m/s]
+    # V_omax: no obstacle moves faster than the navigator's speed universe [m/s]
+    obstacle_speed_max_mps: float = ControllerLimits.obstacle_speed_max_mps
     keep_clear_m: float = 0.8  # obstacles start at least this far from the route's points [m]
-    robot_radius_m: float = 0.2  # R_p [m]
+    robot_radius_m: float = RobotParams.radius_m  # R_p: the robot's, laid out for [m]
 
     def __post_init__(self) -> None:
         _check(self, "scenarios.library")

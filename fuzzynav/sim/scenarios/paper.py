@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fuzzynav.robot import RobotParams
 from fuzzynav.sim.scenarios._build import ObstacleSpec, episode, validate_episode
 from fuzzynav.sim.world import KIND_PATROL, World, stack_worlds
 
@@ -48,7 +49,7 @@ class PaperParams:
     other_robot_xy: tuple[float, float] = (4.0, 0.0)  # (c) where the other robot starts [m]
     other_robot_speed_mps: float = 0.15  # (c) its speed toward us [m/s] (paper: 0.15)
     other_robot_radius_m: float = 0.25  # (c) its bounding circle [m]
-    robot_radius_m: float = 0.2  # R_p, for the refusal checks [m]
+    robot_radius_m: float = RobotParams.radius_m  # R_p, for the refusal checks [m]
 
     def __post_init__(self) -> None:
         for name in ("obstacle_radius_m", "other_robot_radius_m", "robot_radius_m"):

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fuzzynav.params import ControllerLimits
+from fuzzynav.robot import RobotParams
 from fuzzynav.sim.obstacles import obstacle_state
 from fuzzynav.sim.scenarios._build import ObstacleSpec, episode, episode_rngs, validate_episode
 from fuzzynav.sim.world import KIND_PATROL, World, stack_worlds
@@ -46,9 +48,10 @@ class WarehouseParams:
     n_pallets: int = 2  # static pallets appearing in the robot's aisles
     pallet_radius_m: float = 0.4  # [m]
     pallet_appear_max_s: float = 30.0  # pallets appear uniformly in [0, this] [s]
-    obstacle_speed_max_mps: float = 0.3  # V_omax: no obstacle moves faster [m/s]
+    # V_omax: no obstacle moves faster than the navigator's speed universe [m/s]
+    obstacle_speed_max_mps: float = ControllerLimits.obstacle_speed_max_mps
     keep_clear_m: float = 1.0  # obstacles start at least this far from the route's points [m]
-    robot_radius_m: float = 0.2  # R_p [m]
+    robot_radius_m: float = RobotParams.radius_m  # R_p: the robot's, laid out for [m]
 
     def __post_init__(self) -> None:
         _check(self, "scenarios.warehouse")
