@@ -31,6 +31,7 @@ from fuzzynav.params import (
 from fuzzynav.robot import LidarParams, RobotParams
 from fuzzynav.sim.perception import PerceptionParams
 from fuzzynav.sim.rollout import RolloutConfig
+from fuzzynav.validate import spec
 
 __all__ = [
     "FORMAT",
@@ -65,9 +66,10 @@ class NavigationParams(NavigatorScalars):
     """Route following, V_omax and the tuned scalars of the zones, the passing side and the
     brake (``fuzzynav.params.NavigatorScalars``, floats here; defaults: the paper's)."""
 
-    waypoint_reach_m: float = 0.3  # an intermediate waypoint counts as passed within this [m]
-    goal_tolerance_m: float = 0.15  # the goal counts as reached within this [m]
-    obstacle_speed_max_mps: float = ControllerLimits.obstacle_speed_max_mps  # V_omax, Eq. (12)
+    waypoint_reach_m: float = spec(0.3, gt=0.0)  # an intermediate waypoint is passed within [m]
+    goal_tolerance_m: float = spec(0.15, gt=0.0)  # the goal counts as reached within this [m]
+    # V_omax, Eq. (12) [m/s]
+    obstacle_speed_max_mps: float = spec(ControllerLimits.obstacle_speed_max_mps, gt=0.0)
 
 
 @dataclass(frozen=True)

@@ -74,7 +74,8 @@ def _tuned(meaning: str, unit: str, search: tuple[float, float], paper: float,
            high_open: bool = False) -> Any:
     """A field of :class:`NavigatorScalars`: its declaration, and the paper's value as default."""
     spec = TunedParam("", unit, meaning, search, paper, may_be_zero, high_max, high_open)
-    return field(default=paper, kw_only=True, metadata={"tuned": spec})
+    bound = {"ge": 0.0} if may_be_zero else {"gt": 0.0}  # for fuzzynav.validate.from_data
+    return field(default=paper, kw_only=True, metadata={"tuned": spec, **bound})
 
 
 @dataclass(frozen=True)
@@ -84,23 +85,24 @@ class NavigatorScalars:
     ``ControllerParams`` ((P?,) arrays), ``FuzzyNavigator`` ((B?,) arrays) and the controller
     file's ``NavigationParams`` (floats) inherit these fields; the default is the paper
     baseline's value. The order here is the codec's and the compiled navigator's packing order.
+    Annotated ``float`` (a controller file's value); arrays in the other two.
     """
 
-    gamma_m: Any = _tuned("safety factor gamma, Eq. (10)", "m", (0.05, 0.2), 0.2)
-    horizon_s: Any = _tuned("collision prediction time dt, Eqs. (11)-(14)", "s", (0.5, 4.0), 2.0)
-    pass_bias_m: Any = _tuned("the closest-approach offset is read this far left (keep right)",
+    gamma_m: float = _tuned("safety factor gamma, Eq. (10)", "m", (0.05, 0.2), 0.2)
+    horizon_s: float = _tuned("collision prediction time dt, Eqs. (11)-(14)", "s", (0.5, 4.0), 2.0)
+    pass_bias_m: float = _tuned("the closest-approach offset is read this far left (keep right)",
                               "m", (0.0, 0.3), 0.05, may_be_zero=True)
-    pass_bearing_rad: Any = _tuned("an obstacle ahead is fed to the OAFLC at least this far "
+    pass_bearing_rad: float = _tuned("an obstacle ahead is fed to the OAFLC at least this far "
                                    "aside", "rad", (0.0, 1.2), float(np.radians(20.0)),
                                    may_be_zero=True, high_max=np.pi / 2, high_open=True)
-    obstacle_radius_m: Any = _tuned("R_o, Eq. (10): the zones assume obstacles at least this "
+    obstacle_radius_m: float = _tuned("R_o, Eq. (10): the zones assume obstacles at least this "
                                     "big", "m", (0.1, 1.0), 0.8)
-    swept_fraction: Any = _tuned("kappa: the zones' second disc is R2 + kappa R1 (0: the "
+    swept_fraction: float = _tuned("kappa: the zones' second disc is R2 + kappa R1 (0: the "
                                  "paper's)", "-", (0.0, 1.0), 0.0, may_be_zero=True,
                                  high_max=1.0)
-    brake_time_s: Any = _tuned("forward speed <= free travel ahead / this (0: no cap)", "s",
+    brake_time_s: float = _tuned("forward speed <= free travel ahead / this (0: no cap)", "s",
                                (0.0, 3.0), 0.0, may_be_zero=True)
-    brake_margin_m: Any = _tuned("the brake's free travel stops this short of contact", "m",
+    brake_margin_m: float = _tuned("the brake's free travel stops this short of contact", "m",
                                  (0.0, 0.2), 0.0, may_be_zero=True)
 
 

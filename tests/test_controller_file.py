@@ -232,3 +232,19 @@ def test_saved_perception_loads_in_the_runtime(tmp_path):
     save_controller(tmp_path / "c.json", ctrl)
     runtime = Controller.load(tmp_path / "c.json")
     assert runtime.perception.n_slots == 4 and runtime.perception.gate_m == 0.7
+
+
+def test_each_tuned_navigation_field_is_checked_as_declared(baseline_doc):
+    """0 is refused for exactly the fields whose declaration does not allow it; a negative
+    value always; the error names the field (one validator, fuzzynav.validate)."""
+    from fuzzynav.params import NAVIGATOR_PARAMS
+
+    for param in NAVIGATOR_PARAMS:
+        for value in (0.0, -0.1):
+            doc = _broken(baseline_doc, lambda d, n=param.name, v=value: d["navigation"].update(
+                {n: v}))
+            if value == 0.0 and param.may_be_zero:
+                assert getattr(from_document(doc).navigation, param.name) == 0.0
+                continue
+            with pytest.raises(ControllerFileError, match=rf"^navigation\.{param.name}:? must be"):
+                from_document(doc)
