@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from fuzzynav.robot import RobotParams
 from fuzzynav.sim.scenarios._build import ObstacleSpec, episode, validate_episode
 from fuzzynav.sim.scenarios._movers import (
     Lane,
@@ -46,7 +47,7 @@ class FamilyParams:
     box_appear_max_s: float = 30.0  # boxes appear uniformly in [0, this] [s]
     robot_speed_mps: tuple[float, float] = (0.3, 0.45)  # crossings are timed for this [m/s]
     keep_clear_m: float = 1.0  # movers start at least this far from the route's points [m]
-    robot_radius_m: float = 0.2  # R_p [m]
+    robot_radius_m: float = RobotParams.radius_m  # R_p: the robot's, laid out for [m]
 
     def _check_common(self, prefix: str) -> None:
         for name in ("n_people", "n_forklifts", "n_boxes"):
