@@ -1,9 +1,12 @@
-"""Optuna samplers built from ``search.sampler``: a registry of factories keyed by ``type``.
+"""Optuna samplers built from ``search.sampler``: a factory for each registered settings class.
 
-A factory receives the validated settings, the search section, the coordinate names, the
-warm-start vector and the worker's seed, and returns an ``optuna.samplers.BaseSampler``. The
-study asks a whole population of trials before telling any; every sampler here keeps its state
-in the trials' system attributes, so any process that loads the study continues it.
+The sampler names live in one registry, ``tuning.config``'s (the YAML ``type:`` -> the settings
+dataclass, loadable without Optuna); this module attaches a factory to each settings class, so
+a name is never registered twice. A factory receives the validated settings, the search
+section, the coordinate names, the warm-start vector and the worker's seed, and returns an
+``optuna.samplers.BaseSampler``. The study asks a whole population of trials before telling
+any; every sampler here keeps its state in the trials' system attributes, so any process that
+loads the study continues it.
 """
 
 from __future__ import annotations
@@ -14,7 +17,15 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import optuna
 
-from tuning.config import CmaesSampler, Nsga2Sampler, SearchConfig, TpeSampler
+from tuning.config import (
+    CmaesSampler,
+    Nsga2Sampler,
+    SearchConfig,
+    SepCmaesSampler,
+    TpeSampler,
+    get_sampler_config,
+    register_sampler_config,
+)
 
 __all__ = ["SamplerFactory", "build_sampler", "get_sampler", "register_sampler"]
 
@@ -22,20 +33,23 @@ SamplerFactory = Callable[
     [object, SearchConfig, Sequence[str], np.ndarray, int], optuna.samplers.BaseSampler
 ]
 
-_FACTORIES: dict[str, SamplerFactory] = {}
+_FACTORIES: dict[type, SamplerFactory] = {}  # settings class -> factory
 
 
-def register_sampler(name: str, factory: SamplerFactory) -> None:
-    """Make ``search.sampler.type: name`` build its sampler with ``factory``."""
-    _FACTORIES[name] = factory
+def register_sampler(name: str, settings: type, factory: SamplerFactory) -> None:
+    """Make ``search.sampler.type: name`` load ``settings`` and build its sampler with
+    ``factory`` (the name goes into ``tuning.config``'s registry)."""
+    register_sampler_config(name, settings)
+    _FACTORIES[settings] = factory
 
 
 def get_sampler(name: str) -> SamplerFactory:
-    """The factory registered as ``name``."""
+    """The factory of the sampler registered as ``name``."""
+    settings = get_sampler_config(name)  # KeyError naming the known samplers
     try:
-        return _FACTORIES[name]
+        return _FACTORIES[settings]
     except KeyError:
-        raise KeyError(f"unknown sampler {name!r}; known: {sorted(_FACTORIES)}") from None
+        raise KeyError(f"sampler {name!r} has settings but no factory") from None
 
 
 def build_sampler(
@@ -90,7 +104,5 @@ def _nsga2(settings: object, search: SearchConfig, names: Sequence[str], x0: np.
     )
 
 
-register_sampler("cmaes", _cmaes)
-register_sampler("sep-cmaes", _cmaes)
-register_sampler("tpe", _tpe)
-register_sampler("nsga2", _nsga2)
+_FACTORIES.update({CmaesSampler: _cmaes, SepCmaesSampler: _cmaes, TpeSampler: _tpe,
+                   Nsga2Sampler: _nsga2})  # their names: tuning.config

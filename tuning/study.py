@@ -201,8 +201,8 @@ def _evaluate_and_tell(
     summary = evaluation.summary()
     for i, trial in enumerate(trials):
         if summary:
-            study._storage.set_trial_user_attr(
-                trial._trial_id, "metrics", {k: _json_float(v[i]) for k, v in summary.items()})
+            _set_user_attr(study, trial, "metrics",
+                           {k: _json_float(v[i]) for k, v in summary.items()})
         study.tell(trial.number, [float(v) for v in np.atleast_1d(values[i])])
 
 
@@ -256,6 +256,21 @@ def _sampler_name(config: TuneConfig) -> str:
     from tuning.config import _SAMPLERS
 
     return _SAMPLERS.name_of(config.search.sampler)
+
+
+def _set_user_attr(study: optuna.Study, trial: optuna.Trial | FrozenTrial, key: str,
+                   value: object) -> None:
+    """``trial.set_user_attr``, for a trial this process asked or one read back from storage.
+
+    The one place that uses Optuna's private API: a FrozenTrial (an orphan adopted after a
+    crash) has no public setter, so its attribute is written through the study's storage by
+    the trial's id (``study._storage``, ``FrozenTrial._trial_id``), which is what
+    ``Trial.set_user_attr`` itself does for a live trial.
+    """
+    if isinstance(trial, optuna.Trial):
+        trial.set_user_attr(key, value)
+    else:
+        study._storage.set_trial_user_attr(trial._trial_id, key, value)
 
 
 def _json_float(value: float) -> float | None:
