@@ -134,7 +134,8 @@ def export_results(
                        "baseline": _row(config, validation, -1),
                        "candidates": [c.label for c in candidates],
                        "candidate_costs": [float(v) for v in cost[:-1]]},
-        "test": {"tuned": _row(config, test, 0), "baseline": _row(config, test, 1)},
+        "test": {"tuned": _row(config, test, 0), "baseline": _row(config, test, 1),
+                 "by_family": _by_family(config, test)},
     }
     write_json(run_dir / "metrics.json", metrics)
     (run_dir / "report.md").write_text(_report(config, metrics), encoding="utf-8")
@@ -250,6 +251,28 @@ def _row(config: TuneConfig, evaluation: Evaluation, i: int) -> dict[str, Any]:
     return row
 
 
+def _by_family(config: TuneConfig, evaluation: Evaluation) -> dict[str, Any]:
+    """Success, collision and timeout rates of the tuned controller (row 0) and the warm start
+    (row 1) on each family's scenarios of the split; the held-out families marked."""
+    m = evaluation.metrics
+    if not m or not all(k in m for k in ("arrived", "collision", "timeout")):
+        return {}
+    kinds = np.asarray(evaluation.kinds)
+    out: dict[str, Any] = {}
+    for f, name in enumerate(config.scenarios.families):
+        sel = kinds == f
+        if not sel.any():
+            continue
+        out[name] = {"n_scenarios": int(sel.sum()),
+                     "held_out": config.scenarios.generators[f].type in config.scenarios.held_out}
+        for who, i in (("tuned", 0), ("baseline", 1)):
+            out[name][who] = {key: float(np.mean(np.asarray(m[metric])[i, sel]))
+                              for key, metric in (("success", "arrived"),
+                                                  ("collision", "collision"),
+                                                  ("timeout", "timeout"))}
+    return out
+
+
 def _split_seed(config: TuneConfig, split: Split) -> int:
     return getattr(config.scenarios, split).seed
 
@@ -267,6 +290,18 @@ def _report(config: TuneConfig, metrics: dict[str, Any]) -> str:
             row = metrics[split][who]
             cells = [_cell(row.get(c)) for c in columns]
             lines.append(f"| {split} | {who} | {row['n_scenarios']} | " + " | ".join(cells) + " |")
+    families = metrics["test"].get("by_family", {})
+    if len(families) > 1:
+        lines += ["", "Test split by family:", "",
+                  "| family | controller | scenarios | success | collision | timeout |",
+                  "|---|---|---|---|---|---|"]
+        for name, entry in families.items():
+            label = f"{name} (held out of tuning)" if entry["held_out"] else name
+            for who in ("tuned", "baseline"):
+                row = entry[who]
+                lines.append(f"| {label} | {who} | {entry['n_scenarios']} | "
+                             + " | ".join(_cell(row[c]) for c in ("success", "collision",
+                                                                  "timeout")) + " |")
     lines += ["", f"Baseline: `{config.controller.start}`. Regenerate with "
               f"`fuzzynav tune <config>`; the resolved config is `config.yaml`.", ""]
     return "\n".join(lines)

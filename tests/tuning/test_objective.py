@@ -97,3 +97,33 @@ def test_pictures_of_the_chosen_controller(tmp_path):
     assert "membership.png" in names and "rules.png" in names
     assert {"test_0_tuned.png", "test_0_start.png"} <= set(names)
     assert all(p.stat().st_size > 10_000 for p in paths)
+
+
+def test_a_held_out_family_stays_out_of_training_and_is_reported_by_family(tmp_path):
+    import json
+
+    from tuning.run import run_tuning
+
+    config = _config(tmp_path, search={"population": 4, "generations": 1, "n_validate": 1})
+    config = config_from_data({**_data(config), "scenarios": {
+        **_data(config)["scenarios"], "held_out": ["paper_c"],
+        "test": {"count": 4, "seed": 2}}})
+    objective = build_objective(config)
+    ev = objective.evaluate(np.vstack([objective.x0] * 2), seed=5)
+    assert set(ev.kinds.tolist()) == {0}  # training draws paper_a only
+    result = run_tuning(config, objective, progress=False)
+    metrics = json.loads((result.run_dir / "metrics.json").read_text())
+    fam = metrics["test"]["by_family"]
+    assert fam["paper_c"]["held_out"] and not fam["paper_a"]["held_out"]
+    assert fam["paper_a"]["n_scenarios"] == fam["paper_c"]["n_scenarios"] == 2
+    for who in ("tuned", "baseline"):
+        whole = metrics["test"][who]["success"]
+        assert np.mean([fam[f][who]["success"] for f in fam]) == pytest.approx(whole)
+    assert "| paper_c (held out of tuning) | tuned | 2 |" in (
+        result.run_dir / "report.md").read_text()
+
+
+def _data(config):
+    from tuning.config import to_data
+
+    return to_data(config)
