@@ -14,6 +14,8 @@ import math
 import numba
 import numpy as np
 
+from fuzzynav.sim._trig import cos_sin
+
 __all__ = ["associate", "cast_rays", "clearance", "detect", "obstacle_state", "scan", "sense"]
 
 _INSIDE_MARGIN = 1e-9  # as fuzzynav.sim.lidar._INSIDE_MARGIN
@@ -223,7 +225,7 @@ def _sense(pose, ca, sa, even, walls, wall_valid, centre_xy, radius_m, active, e
 def cast_rays(pose, angles, walls, wall_valid, centre_xy, radius_m, active, even) -> np.ndarray:
     """``fuzzynav.sim.lidar.cast_rays`` compiled; same arguments, (B, R) ranges [m]."""
     out = np.empty((pose.shape[0], angles.shape[0]))
-    _cast(np.ascontiguousarray(pose, dtype=np.float64), np.cos(angles), np.sin(angles),
+    _cast(np.ascontiguousarray(pose, dtype=np.float64), *cos_sin(angles),
           bool(even), np.ascontiguousarray(walls, dtype=np.float64),
           np.ascontiguousarray(wall_valid, dtype=np.bool_),
           np.ascontiguousarray(centre_xy, dtype=np.float64),
@@ -241,7 +243,7 @@ def sense(pose, angles, walls, wall_valid, centre_xy, radius_m, active, even, er
     if error is None:
         error = np.zeros((1, angles.shape[0]), np.float32)
     f64, c = np.float64, np.ascontiguousarray
-    _sense(c(pose, f64), np.cos(angles), np.sin(angles), bool(even), c(walls, f64),
+    _sense(c(pose, f64), *cos_sin(angles), bool(even), c(walls, f64),
            c(wall_valid, np.bool_), c(centre_xy, f64), c(radius_m, f64), c(active, np.bool_),
            c(error).reshape(-1, angles.shape[0]), float(range_min_m), float(range_max_m), out)
     return out
@@ -464,8 +466,9 @@ def detect(params, ranges_m, angles, est_pose, steps):
            np.empty((batch, k), np.bool_), np.empty((batch, k), np.bool_))
     angles = np.asarray(angles, dtype=np.float64)
     shape = (batch, n_beams)  # (R,) angles are broadcast (stride 0), not copied
+    cos, sin = cos_sin(angles)
     _detect(np.ascontiguousarray(ranges_m, dtype=np.float64), np.broadcast_to(angles, shape),
-            np.broadcast_to(np.cos(angles), shape), np.broadcast_to(np.sin(angles), shape),
+            np.broadcast_to(cos, shape), np.broadcast_to(sin, shape),
             np.broadcast_to(np.asarray(steps, dtype=np.float64), (batch,)),
             np.ascontiguousarray(est_pose, dtype=np.float64), float(params.range_min_m),
             float(params.range_max_m), int(params.max_gap_beams), float(params.break_distance_m),

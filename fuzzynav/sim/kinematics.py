@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fuzzynav.robot import RobotParams
+from fuzzynav.sim._trig import cos_sin
 
 __all__ = [
     "EncoderState",
@@ -58,8 +59,9 @@ def euler_step(pose: np.ndarray, wheel_travel_m: np.ndarray, track_width_m: floa
     d = 0.5 * (left + right)  # (B,) centre travel [m]
     dtheta = (right - left) / track_width_m  # (B,) [rad]
     x, y, theta = pose[:, 0], pose[:, 1], pose[:, 2]
-    return np.stack([x + d * np.cos(theta),  # Eq. (4)
-                     y + d * np.sin(theta),  # Eq. (5)
+    cos, sin = cos_sin(theta)  # the same bits on every CPU (fuzzynav.sim._trig)
+    return np.stack([x + d * cos,  # Eq. (4)
+                     y + d * sin,  # Eq. (5)
                      wrap_angle(theta + dtheta)], axis=1)  # Eq. (6)
 
 

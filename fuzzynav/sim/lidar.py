@@ -27,6 +27,7 @@ from functools import partial
 import numpy as np
 
 from fuzzynav.robot import LidarParams
+from fuzzynav.sim._trig import cos_sin
 from fuzzynav.sim.backend import resolve_backend
 from fuzzynav.sim.noise import ScenarioNoise, range_perturbation
 
@@ -91,7 +92,7 @@ def _evenly_spaced(angles: np.ndarray) -> bool:
 
 def beam_directions(pose: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(B, R) world-frame unit beam directions: the body-frame ones rotated by the heading."""
-    ca, sa = np.cos(angles)[None, :], np.sin(angles)[None, :]  # (1, R)
+    ca, sa = (v[None, :] for v in cos_sin(angles))  # (1, R)
     ct, st = np.cos(pose[:, 2:3]), np.sin(pose[:, 2:3])  # (B, 1)
     return ca * ct - sa * st, sa * ct + ca * st
 

@@ -12,8 +12,12 @@ it stands wherever a Generator does, and :meth:`ScenarioNoise.per_scenario`, whi
 (S, ...) draws untiled so that a consumer can broadcast them over the repeats instead of copying.
 
 :func:`range_perturbation` is the lidar's error model: Gaussian range noise plus independent
-dropouts. The noise is float32 Box-Muller (:func:`gaussian_f32`), twice as fast as
-numpy's float64 normals. Dropouts are drawn as the geometric gaps between successive dropped
+dropouts. The noise is numpy's float32 ziggurat (:func:`gaussian_f32`): integer arithmetic and
+table look-ups, with a scalar ``expf``/``log1pf`` for the rare wedge and tail draws, so its bits
+are the same on every x86-64 CPU. (A float32 Box-Muller transform, 10 % faster, went through
+numpy's SIMD ``log``, ``sin`` and ``cos``, whose AVX2 and SSE versions disagree in the last bit
+on 14-22 % of values: the same seed gave other scans, and so another tuned controller, on
+another CPU.) Dropouts are drawn as the geometric gaps between successive dropped
 beams, which is exactly a Bernoulli trial per beam at about ``p`` draws per beam instead of one.
 Both backends of the simulator draw the noise here, so they see the same noise.
 """
@@ -50,28 +54,14 @@ def bernoulli_positions(rng: np.random.Generator, n: int, p: float) -> np.ndarra
 
 
 def gaussian_f32(rng: np.random.Generator, n: int, std: float) -> np.ndarray:
-    """(n,) float32 normal draws of mean 0 and std ``std``, the Box-Muller transform of float32
-    uniforms.
+    """(n,) float32 normal draws of mean 0 and std ``std``: numpy's float32 ziggurat, scaled.
 
-    About twice as fast as ``rng.standard_normal`` (float64 ziggurat) for a batch of scans:
-    numpy's float32 log, sqrt, sin and cos are vectorised. Draws ``2 h`` uniforms u with
-    ``h = ceil(n / 2)``; pair (u_i, u_{h+i}) gives draws i and h + i. The 24-bit uniforms bound
-    |z| by sqrt(-2 ln 2^-24) = 5.8 std (a tail of probability 8e-9 is cut).
+    Bitwise the same across CPUs and numpy's SIMD dispatch: the ziggurat is scalar code
+    (no SIMD transcendental), and the scaling is one correctly rounded float32 product.
     """
-    h = (n + 1) // 2
-    u = rng.random(2 * h, dtype=np.float32)  # becomes the draws, in place
-    radius = u[:h]
-    np.subtract(np.float32(1.0), radius, out=radius)  # (0, 1]: 1 - u is exact in float32
-    np.log(radius, out=radius)
-    radius *= np.float32(-2.0 * std * std)
-    np.sqrt(radius, out=radius)
-    angle = u[h:]
-    angle *= np.float32(2.0 * math.pi)
-    cos = np.cos(angle)  # (h,)
-    np.sin(angle, out=angle)
-    angle *= radius  # draws h .. 2 h - 1: radius sin
-    radius *= cos  # draws 0 .. h - 1: radius cos (float32 products commute exactly)
-    return u[:n]
+    out = rng.standard_normal(n, dtype=np.float32)
+    out *= np.float32(std)
+    return out
 
 
 def range_perturbation(rng: np.random.Generator, shape: tuple[int, ...], std_m: float,

@@ -53,6 +53,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fuzzynav.controllers.obstacles import ObstacleEstimates
+from fuzzynav.sim._trig import cos_sin
 from fuzzynav.sim.backend import resolve_backend
 
 __all__ = ["PERCEIVE", "Detections", "PerceptionParams", "TrackState", "beam_step", "detect",
@@ -266,7 +267,7 @@ def _detect_numpy(params: PerceptionParams, ranges_m: np.ndarray, angles_rad: np
         valid = np.isfinite(ranges_m) & (ranges_m >= params.range_min_m) & (
             ranges_m < params.range_max_m)  # (B, R)
     r = np.where(valid, ranges_m, 0.0)
-    ca, sa = np.cos(angles_rad), np.sin(angles_rad)  # (R,) or (B, R) body-frame directions
+    ca, sa = cos_sin(angles_rad)  # (R,) or (B, R) body-frame directions
     ct, st = np.cos(est_pose[:, 2:3]), np.sin(est_pose[:, 2:3])  # (B, 1)
     px = est_pose[:, 0:1] + r * (ca * ct - sa * st)  # (B, R) world-frame return [m]
     py = est_pose[:, 1:2] + r * (sa * ct + ca * st)

@@ -40,7 +40,7 @@ def test_bernoulli_positions_draws_until_the_end():
 
 
 def test_gaussian_f32_is_normal():
-    n = 400_001  # odd: one draw of the last pair is dropped
+    n = 400_001
     z = gaussian_f32(np.random.default_rng(3), n, 2.0)
     assert z.shape == (n,) and z.dtype == np.float32 and np.isfinite(z).all()
     z = z.astype(float) / 2.0
@@ -48,8 +48,16 @@ def test_gaussian_f32_is_normal():
     assert abs(z.mean()) < tol and abs(z.std() - 1.0) < tol
     assert abs((np.abs(z) > 2.0).mean() - 0.0455) < 0.0015  # two-sided 2-sigma tail
     assert abs(np.mean(z ** 4) - 3.0) < 0.05  # kurtosis
-    h = (n + 1) // 2
-    assert abs(np.corrcoef(z[:h - 1], z[h:])[0, 1]) < tol  # the two draws of a pair
+    assert abs(np.corrcoef(z[:-1], z[1:])[0, 1]) < tol  # successive draws
+
+
+def test_gaussian_f32_is_the_generators_ziggurat_scaled():
+    """No SIMD transcendental in between: the draws are numpy's float32 normals times std,
+    rounded once."""
+    got = gaussian_f32(np.random.default_rng(4), 1001, 0.03)
+    ref = np.random.default_rng(4).standard_normal(1001, dtype=np.float32)
+    np.testing.assert_array_equal(got, ref * np.float32(0.03))
+
 
 def test_range_perturbation_std_and_dropouts():
     out = range_perturbation(np.random.default_rng(1), (256, 400), 0.01, 0.05)

@@ -1,0 +1,90 @@
+"""The simulator gives the same bits whatever SIMD the CPU offers.
+
+Another CPU is emulated in a subprocess: numpy's dispatch limited to its baseline
+(``NPY_DISABLE_CPU_FEATURES``) and numba compiling for a generic x86-64 (``NUMBA_CPU_NAME``).
+A small warehouse rollout (lidar noise, wheel slip, perception, both backends) must hash the
+same under each setting; numpy's own float32 ``sin`` is hashed beside it to show the setting
+did change what the CPU computes.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from fuzzynav.sim.backend import numba_available
+
+_PROBE = r"""
+import hashlib, json
+import numpy as np
+from fuzzynav.controllers import FuzzyNavigator, paper_baseline
+from fuzzynav.params import ControllerLimits
+from fuzzynav.sim.noise import ScenarioNoise
+from fuzzynav.sim.policies import navigator_policy
+from fuzzynav.sim.rollout import RolloutConfig, rollout
+from fuzzynav.sim.scenarios import get_scenario
+from fuzzynav.sim.world import stack_worlds
+
+def digest(*arrays):
+    h = hashlib.sha256()
+    for a in arrays:
+        h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()
+
+out = {"numpy_f32_sin": digest(np.sin(np.linspace(-10, 10, 10001, dtype=np.float32)))}
+seeds = [3, 4]
+scenario = get_scenario("warehouse")
+world = stack_worlds([scenario.generate(scenario.params_type(), 1, np.random.default_rng(s))
+                      for s in seeds])
+navigator = FuzzyNavigator.from_params(paper_baseline(), ControllerLimits())
+for backend in BACKENDS:
+    config = RolloutConfig(max_time_s=8.0, wheel_slip_std=0.02, backend=backend, record=True)
+    result = rollout(world, navigator_policy(navigator, backend), config, ScenarioNoise(seeds, 1))
+    t = result.trajectory
+    out[backend] = digest(t.pose, t.est_pose, t.mode, result.final.tracks.centre_xy)
+print(json.dumps(out))
+"""
+
+_SETTINGS = {
+    "host": {},
+    "numpy baseline SIMD": {"NPY_DISABLE_CPU_FEATURES": "X86_V3 X86_V4"},
+    "numba generic x86-64": {"NUMBA_CPU_NAME": "generic"},
+}
+
+
+def _run(env_extra: dict[str, str], backends: tuple[str, ...]) -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("NPY_DISABLE_CPU_FEATURES", "NUMBA_CPU_NAME", "NUMBA_CPU_FEATURES")}
+    env.update(env_extra)
+    code = f"BACKENDS = {backends!r}\n" + _PROBE
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                         timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _host_has_x86_v3() -> bool:
+    try:
+        from numpy._core._multiarray_umath import __cpu_features__
+    except ImportError:
+        return False
+    return bool(__cpu_features__.get("X86_V3") or __cpu_features__.get("AVX2"))
+
+
+@pytest.mark.skipif(not _host_has_x86_v3(), reason="needs a CPU whose numpy dispatch can be "
+                    "limited (AVX2 or better)")
+def test_a_rollout_is_bitwise_the_same_under_other_cpu_features():
+    backends = ("numpy", "numba") if numba_available() else ("numpy",)
+    runs = {name: _run(env, backends) for name, env in _SETTINGS.items()}
+    host = runs["host"]
+    # the emulation is real: numpy's own SIMD float32 sin changes with its dispatch
+    assert runs["numpy baseline SIMD"]["numpy_f32_sin"] != host["numpy_f32_sin"]
+    for name, run in runs.items():
+        for backend in backends:
+            assert run[backend] == host[backend], (name, backend)
+    assert len({host[b] for b in backends}) == 1  # and both backends agree bitwise
+
