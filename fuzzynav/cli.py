@@ -22,6 +22,7 @@ from collections.abc import Sequence
 from importlib.metadata import entry_points
 
 from fuzzynav import __version__
+from fuzzynav.provenance import pin_numerics
 
 # The library's subcommands: name -> (module, one-line help). The help is repeated here so that
 # ``fuzzynav --help`` imports nothing heavy. Adding a subcommand is one entry.
@@ -65,6 +66,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return 0 if args.command is None and not argv else 2
     name, rest = argv[0], argv[1:]
+    pin_numerics()  # before numpy loads: the same BLAS kernels on every CPU
     module_name, help_text = commands[name]
     module = importlib.import_module(module_name)
     sub_parser = argparse.ArgumentParser(prog=f"fuzzynav {name}", description=help_text)

@@ -35,6 +35,7 @@ import numpy as np
 import optuna
 from optuna.trial import FrozenTrial, TrialState
 
+from fuzzynav.provenance import provenance
 from tuning.config import SearchConfig, TuneConfig
 from tuning.cost import scalar_cost
 from tuning.objective import Evaluation, Objective, Split
@@ -341,6 +342,7 @@ def _write_run_record(config: TuneConfig, study: optuna.Study, run_dir: Path,
         },
         "command": redact_argv(sys.argv),
         "versions": package_versions(),
+        "provenance": provenance(),  # the machine and the numerical code paths
     }
     write_json(run_dir / "run.json", doc)
 
