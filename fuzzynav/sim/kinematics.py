@@ -71,17 +71,19 @@ def arc_step(pose: np.ndarray, wheel_travel_m: np.ndarray, track_width_m: float)
 
     With centre travel ``d`` and turn ``dtheta``, the chord of the arc has length
     ``d sinc(dtheta / 2)`` and points along the mid-heading ``theta + dtheta / 2``; written this
-    way (``sin(u) / u`` as ``np.sinc``) it is exact and smooth through ``dtheta = 0``, where it
-    is the Euler step, with no division by a small turn.
+    way (``sin(u) / u``, 1 at ``u = 0``) it is exact and smooth through ``dtheta = 0``, where it
+    is the Euler step: for a turn below 1e-8 rad ``sin(u)`` is ``u`` to the last bit.
     """
     left, right = wheel_travel_m[:, 0], wheel_travel_m[:, 1]
     d = 0.5 * (left + right)  # (B,) centre travel along the arc [m]
     dtheta = (right - left) / track_width_m  # (B,) [rad]
     x, y, theta = pose[:, 0], pose[:, 1], pose[:, 2]
-    chord = d * np.sinc(dtheta / (2.0 * np.pi))  # (B,) d sin(dtheta / 2) / (dtheta / 2) [m]
-    mid = theta + 0.5 * dtheta  # (B,) heading of the chord [rad]
-    return np.stack([x + chord * np.cos(mid), y + chord * np.sin(mid),
-                     wrap_angle(theta + dtheta)], axis=1)
+    half = 0.5 * dtheta  # (B,) [rad]
+    sin_half = cos_sin(half)[1]  # the same bits on every CPU (fuzzynav.sim._trig)
+    turning = half != 0.0
+    chord = d * np.where(turning, sin_half / np.where(turning, half, 1.0), 1.0)  # d sinc [m]
+    cos, sin = cos_sin(theta + half)  # (B,) along the chord's heading
+    return np.stack([x + chord * cos, y + chord * sin, wrap_angle(theta + dtheta)], axis=1)
 
 
 @dataclass(frozen=True)
