@@ -31,6 +31,7 @@ _SUBCOMMANDS: dict[str, tuple[str, str]] = {
     "plot-log": ("fuzzynav.plots.drive_log", "Draw a drive log as a PNG."),
     "export": ("fuzzynav.export_cli", "Write a controller's fuzzy systems as FLL or .fis files."),
     "simulate": ("fuzzynav.simulate_cli", "Drive a controller through a scenario and draw it."),
+    "replay": ("fuzzynav.replay_cli", "Replay a controller over a recorded log; compare commands."),
 }
 PLUGIN_GROUP = "fuzzynav.commands"  # entry points: tables like _SUBCOMMANDS of installed packages
 

@@ -82,7 +82,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--start", type=_pose, default=None, metavar="X,Y,THETA",
                         help="start pose [m, m, rad] (default 0,0,0; the scenario's with "
                              "--emulate)")
-    parser.add_argument("--log", metavar="FILE", help="write every step as JSON lines to FILE")
+    parser.add_argument("--log", metavar="FILE",
+                        help="write every step to FILE: MCAP with ROS 2 messages if it ends in "
+                             ".mcap (the logs extra), else JSON lines")
     parser.add_argument("--watchdog", type=_seconds, default=0.5, metavar="S",
                         help="stop when no scan arrives for S seconds (default 0.5)")
     parser.add_argument("--board-watchdog", type=_seconds, default=0.3, metavar="S",
@@ -110,6 +112,18 @@ def _route(args: argparse.Namespace, world: Any) -> tuple[list[tuple[float, floa
     return [(float(x), float(y)) for x, y in world.waypoints[0, :n]], start
 
 
+def _open_log(path: str, controller: Any, route: list, start: Any, meta: dict,
+              truth: Callable[[], Any] | None) -> Any:
+    """A DriveLog (JSON lines), or for ``*.mcap`` the MCAP recorder of ``fuzzynav.logs``."""
+    from fuzzynav.hardware.drive import DriveLog
+
+    if not path.endswith(".mcap"):
+        return DriveLog(path)
+    from fuzzynav.logs import DriveRecorder
+
+    return DriveRecorder(path, controller, route, start, truth=truth, meta=meta)
+
+
 def _progress(scale: float) -> Callable[[dict[str, Any]], None]:
     """Plain progress lines on stderr, one every PROGRESS_EVERY_S of scan time."""
     last: list[float] = []
@@ -127,7 +141,7 @@ def _progress(scale: float) -> Callable[[dict[str, Any]], None]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from fuzzynav.hardware.drive import DriveConfig, DriveError, DriveLog, drive, stop_signals
+    from fuzzynav.hardware.drive import DriveConfig, DriveError, drive, stop_signals
     from fuzzynav.hardware.lidar import LidarError, RPLidarA2
     from fuzzynav.hardware.motors import MotorBoard, MotorBoardError
 
@@ -175,7 +189,8 @@ def run(args: argparse.Namespace) -> int:
 
     log = motors = lidar = None
     try:
-        log = DriveLog(args.log) if args.log else None
+        log = _open_log(args.log, controller, route, start, meta,
+                        rig.robot.pose if rig is not None else None) if args.log else None
         with stop_signals():  # from here on, SIGINT, SIGTERM and SIGHUP stop the motors
             motors = MotorBoard.open(meta["motor_port"], baudrate=args.motor_baud)
             try:
@@ -187,7 +202,7 @@ def run(args: argparse.Namespace) -> int:
             result = drive(controller, lidar, motors, route, start_pose=start, config=config,
                            log=log, clock=clock, meta=meta, notify=notify,
                            true_pose=rig.robot.pose if rig is not None else None,
-                           on_step=_progress(scale))
+                           on_step=_progress(scale), recorder=getattr(log, "record", None))
     except (DriveError, LidarError, MotorBoardError) as err:
         print(f"stopped: {err}", file=sys.stderr)
         return 1

@@ -371,7 +371,9 @@ def drive(controller: Any, lidar: ScanStream, motors: MotorLink,
           meta: dict[str, Any] | None = None,
           notify: Callable[[str], None] | None = None,
           true_pose: Callable[[], Sequence[float]] | None = None,
-          on_step: Callable[[dict[str, Any]], None] | None = None) -> DriveResult:
+          on_step: Callable[[dict[str, Any]], None] | None = None,
+          recorder: Callable[[Scan, tuple[int, int], Any, tuple[float, float]], None] | None
+          = None) -> DriveResult:
     """Drive ``waypoints`` (the last is the goal) until arrival; stop the motors on every exit.
 
     Args:
@@ -386,6 +388,8 @@ def drive(controller: Any, lidar: ScanStream, motors: MotorLink,
         notify: called with one line when a controller fault begins and when it clears.
         true_pose: the robot's true pose (emulated hardware), logged with each step.
         on_step: called with each step's log record (progress lines, other log writers).
+        recorder: called each step with the full scan, the ticks, the controller's command and
+            the applied speeds (``fuzzynav.logs.DriveRecorder.record`` writes MCAP).
 
     Returns:
         The :class:`DriveResult` of an arrival or a time limit.
@@ -397,7 +401,7 @@ def drive(controller: Any, lidar: ScanStream, motors: MotorLink,
     """
     with stop_signals():
         return _drive(controller, lidar, motors, waypoints, start_pose, config or DriveConfig(),
-                      log, clock, meta, notify, true_pose, on_step)
+                      log, clock, meta, notify, true_pose, on_step, recorder)
 
 
 def _drive(controller: Any, lidar: ScanStream, motors: MotorLink,
@@ -405,7 +409,9 @@ def _drive(controller: Any, lidar: ScanStream, motors: MotorLink,
            config: DriveConfig, log: DriveLog | None, clock: Callable[[], float],
            meta: dict[str, Any] | None, notify: Callable[[str], None] | None,
            true_pose: Callable[[], Sequence[float]] | None,
-           on_step: Callable[[dict[str, Any]], None] | None) -> DriveResult:
+           on_step: Callable[[dict[str, Any]], None] | None,
+           recorder: Callable[[Scan, tuple[int, int], Any, tuple[float, float]], None] | None
+           ) -> DriveResult:
     route = [(float(x), float(y)) for x, y in waypoints]
     if not route:
         raise ValueError("drive needs at least the goal")
@@ -482,6 +488,8 @@ def _drive(controller: Any, lidar: ScanStream, motors: MotorLink,
                     log.write(record)
                 if on_step is not None:
                     on_step(record)
+            if recorder is not None:
+                recorder(scan, ticks, cmd, applied)
             steps += 1
             if fault_since is not None and scan.t - fault_since >= config.fault_timeout_s:
                 raise DriveFault(f"a fault lasted {scan.t - fault_since:.1f} s: {fault}")
