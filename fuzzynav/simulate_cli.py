@@ -16,6 +16,11 @@ from pathlib import Path
 
 HELP = "Drive a controller through a scenario and draw it (like the paper's Fig. 7)."
 
+_REPO = Path(__file__).resolve().parents[1]
+# scenario -> the tuned controller shipped for it (used when --controller is not given)
+SHIPPED: dict[str, Path] = {"warehouse": _REPO / "results" / "warehouse" / "controller.json"}
+OUT_DIR = Path("simulations")  # default folder of the pictures, relative to the working dir
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
@@ -27,12 +32,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--controller",
         type=Path,
         default=None,
-        help="controller JSON (default: the paper baseline)",
+        help="controller JSON (default: the shipped tuned controller of the scenario, "
+             "results/warehouse/controller.json for warehouse; else the paper baseline)",
     )
+    parser.add_argument("--baseline", action="store_true",
+                        help="drive the paper baseline even where a tuned controller is shipped")
     parser.add_argument("--seed", type=int, default=0, help="scenario and noise seed")
     parser.add_argument("--max-time", type=float, default=90.0, help="episode limit [s]")
-    parser.add_argument("--out", type=Path, default=None, help="PNG path (default: SCENARIO.png)")
+    parser.add_argument("--out", type=Path, default=None,
+                        help=f"PNG path (default: {OUT_DIR}/SCENARIO-seedN.png)")
     parser.add_argument("--gif", action="store_true", help="also write an animated GIF")
+    parser.add_argument("--log", type=Path, metavar="FILE.mcap", default=None,
+                        help="also write the episode as MCAP with ROS 2 messages (the logs extra)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -50,34 +61,78 @@ def run(args: argparse.Namespace) -> int:
         message = exc.args[0] if isinstance(exc, KeyError) else str(exc)
         print(f"fuzzynav simulate: {message}", file=sys.stderr)
         return 2
-    if args.controller is None:
+    controller_path = args.controller
+    if controller_path is None and not args.baseline and args.scenario in SHIPPED:
+        if SHIPPED[args.scenario].is_file():
+            controller_path = SHIPPED[args.scenario]
+        else:
+            print(f"fuzzynav simulate: no shipped controller at {SHIPPED[args.scenario]}; "
+                  "driving the paper baseline", file=sys.stderr)
+    if controller_path is None:
         ctrl = ControllerFile.from_params(paper_baseline(), ControllerLimits())
         name = "paper baseline"
     else:
         try:
-            ctrl = load_controller(args.controller)
+            ctrl = load_controller(controller_path)
             ctrl.perception_params()
         except ControllerFileError as exc:
             print(f"fuzzynav simulate: {exc}", file=sys.stderr)
             return 2
-        name = args.controller.name
+        name = (str(controller_path.resolve().relative_to(_REPO))
+                if controller_path.resolve().is_relative_to(_REPO) else str(controller_path))
     nav = ctrl.navigator()
     config = ctrl.rollout_config(RolloutConfig(max_time_s=args.max_time, record=True))
     world = scenario.generate(scenario_params, 1, np.random.default_rng(args.seed))
-    result = rollout(world, navigator_policy(nav), config, rng=args.seed)
+    policy = navigator_policy(nav)
+    result = rollout(world, policy, config, rng=args.seed)
     m = result.metrics
     outcome = "arrived" if m.arrived[0] else "collided" if m.collided[0] else "timed out"
     title = (
         f"{args.scenario} (seed {args.seed}), {name}: {outcome}, path ratio {m.path_ratio[0]:.2f}"
     )
-    out = args.out or Path(f"{Path(args.scenario).stem}.png")
+    out = args.out or OUT_DIR / f"{Path(args.scenario).stem}-seed{args.seed}.png"
+    out.parent.mkdir(parents=True, exist_ok=True)
     plot_episode(world, result.trajectory, 0, out, zones=nav, title=title)
     print(f"{title}\nwrote {out}")
     if args.gif:
         gif = out.with_suffix(".gif")
-        animate_episode(world, result.trajectory, gif, robot_radius_m=ctrl.robot.radius_m)
+        animate_episode(world, result.trajectory, gif, robot_radius_m=ctrl.robot.radius_m,
+                        progress=_Progress(f"writing {gif}"))
         print(f"wrote {gif}")
+    if args.log is not None:
+        import dataclasses
+
+        from fuzzynav.logs import ZoneGeometry, write_simulated_episode
+
+        write_simulated_episode(args.log, world, policy, dataclasses.replace(config, record=False),
+                                np.random.default_rng(args.seed),
+                                zones=ZoneGeometry.of_controller_file(ctrl),
+                                meta={"scenario": args.scenario, "seed": args.seed,
+                                      "controller": name})
+        print(f"wrote {args.log}")
     return 0
+
+
+class _Progress:
+    """``(i, n)`` -> progress on stderr: a line redrawn in place on a terminal, else a plain
+    line every tenth of the way."""
+
+    def __init__(self, label: str) -> None:
+        self.label = label
+        self.tty = sys.stderr.isatty()
+        self._last = -1
+
+    def __call__(self, i: int, n: int) -> None:
+        done = i + 1
+        if self.tty:
+            end = "\n" if done >= n else ""
+            print(f"\r{self.label}: frame {done}/{n}", end=end, file=sys.stderr, flush=True)
+            return
+        tenth = (10 * done) // max(n, 1)
+        if tenth > self._last:
+            self._last = tenth
+            print(f"{self.label}: frame {done}/{n} ({100 * done // max(n, 1)} %)",
+                  file=sys.stderr, flush=True)
 
 
 def _scenario(name: str):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 from fuzzynav.cli import main
 from fuzzynav.controller_file import ControllerFile, save_controller
 from fuzzynav.controllers import paper_baseline
@@ -46,3 +48,32 @@ def test_simulate_a_map_config_draws_the_map(tmp_path, capsys):
                    "      map: nowhere.yaml\n")
     assert main(["simulate", str(bad)]) == 2
     assert "no such file" in capsys.readouterr().err
+
+
+def test_simulate_warehouse_drives_the_shipped_controller_into_an_output_folder(
+        tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert main(["simulate", "warehouse", "--max-time", "3", "--gif"]) == 0
+    out = capsys.readouterr()
+    assert "results/warehouse/controller.json" in out.out
+    assert (tmp_path / "simulations" / "warehouse-seed0.png").stat().st_size > 10_000
+    assert (tmp_path / "simulations" / "warehouse-seed0.gif").stat().st_size > 0
+    # off a terminal the GIF's progress is plain lines, the last one at 100 %
+    lines = [ln for ln in out.err.splitlines() if "frame" in ln]
+    assert lines and lines[-1].endswith("(100 %)") and "\r" not in out.err
+    assert main(["simulate", "warehouse", "--max-time", "3", "--baseline"]) == 0
+    assert "paper baseline" in capsys.readouterr().out
+
+
+def test_simulate_writes_an_mcap_log(tmp_path):
+    pytest.importorskip("mcap_ros2")
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    log = tmp_path / "c.mcap"
+    assert main(["simulate", "paper_c", "--max-time", "2", "--out", str(tmp_path / "c.png"),
+                 "--log", str(log)]) == 0
+    with log.open("rb") as f:
+        topics = {channel.topic for _s, channel, _m, _d in
+                  make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages()}
+    assert {"/scan", "/odom", "/ground_truth/odom", "/fuzzynav/zones", "/cmd_vel"} <= topics
