@@ -10,6 +10,7 @@ X = V_p dt ahead of radius V_omax dt (safe) or V_o dt (avoiding), both grown by 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import matplotlib
@@ -35,6 +36,9 @@ from fuzzynav.sim.world import World  # noqa: E402
 __all__ = ["animate_episode", "plot_episode", "zone_outlines"]
 
 _MODE_COLOURS = {0: "tab:blue", 1: "tab:red", 2: "tab:green", 3: "tab:gray"}
+# the zones' colours are none of the modes' (ARRIVED is green, OAFLC red)
+_SAFE_ZONE = {"color": "tab:cyan", "lw": 0.9, "alpha": 0.9}  # Eq. (12)
+_AVOID_ZONE = {"color": "tab:brown", "lw": 0.9, "ls": "--", "alpha": 0.9}  # Eq. (14)
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> float:
@@ -72,7 +76,7 @@ def plot_episode(world: World, trajectory: Trajectory, episode: int = 0,
     ``zones``: the navigator that drove (one controller, or one per episode); its zones are
     drawn where the controller switched. None: no zones."""
     b = episode
-    fig, ax = plt.subplots(figsize=(7, 6))
+    fig, ax = plt.subplots(figsize=(9, 6))
     if world.grid is not None:
         draw_map(ax, world.grid)
     for s in np.flatnonzero(world.wall_valid[b]):
@@ -101,11 +105,16 @@ def plot_episode(world: World, trajectory: Trajectory, episode: int = 0,
         first = np.argmax(active)
         ax.add_patch(plt.Circle(xy[-1], o.radius_m[b, k], color="tab:orange", alpha=0.5))
         ax.annotate(f"{trajectory.t_s[first]:.0f}s", xy[0], fontsize=7, color="tab:orange")
+    if o.valid[b].any():
+        ax.plot([], [], "--", color="tab:orange", lw=1, label="obstacle path, from t shown")
     if zones is not None and modes.size:
         switched = np.flatnonzero((modes[1:] != modes[:-1]) & np.isin(modes[1:], [MODE_TFLC,
                                                                                    MODE_OAFLC]))
         for i in switched + 1:
             _draw_zones(ax, trajectory, b, i, zones)
+        if switched.size:
+            ax.plot([], [], **_SAFE_ZONE, label="safe zone at a switch")
+            ax.plot([], [], **_AVOID_ZONE, label="avoiding zone at a switch")
     wps = world.waypoints[b, : world.n_waypoints[b]]
     ax.plot(*world.start_pose[b, :2], "ks", label="start")
     ax.plot(wps[:-1, 0], wps[:-1, 1], "k^", label="intermediate target")
@@ -114,12 +123,13 @@ def plot_episode(world: World, trajectory: Trajectory, episode: int = 0,
     ax.autoscale_view()
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.legend(loc="best", fontsize=7)
+    # beside the map, never over it (a warehouse fills its whole box)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, fontsize=7)
     if title:
         ax.set_title(title)
     fig.tight_layout()
     if path is not None:
-        fig.savefig(path, dpi=120)
+        fig.savefig(path, dpi=120, bbox_inches="tight")  # the legend outside the axes too
     return fig
 
 
@@ -156,17 +166,17 @@ def zone_outlines(navigator: FuzzyNavigator, trajectory: Trajectory, b: int, i: 
 
 def _draw_zones(ax, trajectory: Trajectory, b: int, i: int, navigator: FuzzyNavigator) -> None:
     safe, avoid = zone_outlines(navigator, trajectory, b, i)
-    ax.plot(safe[:, 0], safe[:, 1], color="tab:green", lw=0.8, alpha=0.8, gid="safe-zone")
+    ax.plot(safe[:, 0], safe[:, 1], **_SAFE_ZONE, gid="safe-zone")
     if avoid is not None:
-        ax.plot(avoid[:, 0], avoid[:, 1], color="tab:red", lw=0.8, ls="--", alpha=0.8,
-                gid="avoiding-zone")
+        ax.plot(avoid[:, 0], avoid[:, 1], **_AVOID_ZONE, gid="avoiding-zone")
 
 
 def animate_episode(world: World, trajectory: Trajectory, path: str | Path, episode: int = 0,
                     stride: int = 2, fps: int = 10,
-                    robot_radius_m: float = RobotParams.radius_m) -> None:
+                    robot_radius_m: float = RobotParams.radius_m,
+                    progress: Callable[[int, int], None] | None = None) -> None:
     """An animated GIF of one episode (every ``stride``-th control period); the robot is a
-    disc of ``robot_radius_m`` [m]."""
+    disc of ``robot_radius_m`` [m]; ``progress(i, n)`` is called as frame i of n is written."""
     b = episode
     fig = plot_episode(world, trajectory, b, None, zones=None, show_estimate=False)
     ax = fig.axes[0]
@@ -188,6 +198,6 @@ def animate_episode(world: World, trajectory: Trajectory, path: str | Path, epis
         stamp.set_text(f"t = {trajectory.t_s[i]:.1f} s")
         return [robot, stamp, *discs]
 
-    FuncAnimation(fig, draw, frames=frames, blit=False).save(str(path),
-                                                             writer=PillowWriter(fps=fps))
+    FuncAnimation(fig, draw, frames=frames, blit=False).save(
+        str(path), writer=PillowWriter(fps=fps), progress_callback=progress)
     plt.close(fig)
