@@ -30,17 +30,37 @@ def cos_sin(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(cos x, sin x) of a float64 array [rad], each of x's shape."""
     x = np.asarray(x, dtype=np.float64)
     n = np.rint(x * _INV_PIO2)  # the quadrant: x = n pi/2 + r, |r| <= pi/4 (+ rounding)
-    r = ((x - n * _PIO2_1) - n * _PIO2_2) - n * _PIO2_2T
+    r = x - n * _PIO2_1  # in place below: one temporary at a time
+    r -= n * _PIO2_2
+    r -= n * _PIO2_2T
     z = r * r
-    s = r + (z * r) * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * _S6)))))
+    p = z * _S6  # sin: r + r^3 (S1 + z (S2 + ... + z S6)), Horner from the inside
+    for coef in (_S5, _S4, _S3, _S2):
+        p += coef
+        p *= z
+    p += _S1
+    p *= z
+    p *= r
+    s = r + p
+    p = z * _C6  # cos: w + (((1 - w) - hz) + z^2 (C1 + ... + z C6)), w = 1 - z / 2
+    for coef in (_C5, _C4, _C3, _C2):
+        p += coef
+        p *= z
+    p += _C1
+    p *= z
+    p *= z
     hz = 0.5 * z
     w = 1.0 - hz
-    c = w + (((1.0 - w) - hz) + z * z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (
-        _C5 + z * _C6))))))
+    c = 1.0 - w
+    c -= hz
+    c += p
+    c += w
     q = n.astype(np.int64) & 3  # 0: (c, s), 1: (-s, c), 2: (-c, -s), 3: (s, -c)
     odd = (q & 1) == 1
-    cos = np.where(odd, s, c) * _COS_SIGN[q]  # a product with +-1 is exact
-    sin = np.where(odd, c, s) * _SIN_SIGN[q]
+    cos = np.where(odd, s, c)
+    cos *= _COS_SIGN[q]  # a product with +-1 is exact
+    sin = np.where(odd, c, s)
+    sin *= _SIN_SIGN[q]
     return cos, sin
 
 
