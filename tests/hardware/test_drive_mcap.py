@@ -1,4 +1,4 @@
-"""``fuzzynav drive --log x.mcap`` on the emulated robot (paper scenario c): the log opens with
+"""``fuzzynav drive --emulate paper_c --log x.mcap`` (paper scenario c): the log opens with
 the mcap reader, every message decodes, and ``fuzzynav replay`` reproduces its commands to
 1e-9."""
 
@@ -8,7 +8,6 @@ import json
 from collections import Counter
 
 import pytest
-from hardware_rig import close_rig, make_rig
 
 pytest.importorskip("mcap_ros2")
 
@@ -19,28 +18,20 @@ from fuzzynav.cli import main  # noqa: E402
 from fuzzynav.controller_file import ControllerFile, save_controller  # noqa: E402
 from fuzzynav.controllers import paper_baseline  # noqa: E402
 from fuzzynav.params import ControllerLimits  # noqa: E402
-from fuzzynav.robot import LidarParams  # noqa: E402
 from fuzzynav.sim.scenarios import get_scenario  # noqa: E402
 
 TIME_SCALE = 3.0  # simulated seconds per real second
 
 
-def test_drive_writes_an_mcap_log_that_replays_to_1e9(tmp_path, capsys) -> None:
+def test_drive_emulate_paper_c_writes_an_mcap_log_that_replays_to_1e9(tmp_path, capsys) -> None:
+    """Exactly ``fuzzynav drive FILE --emulate paper_c --log x.mcap``, then ``fuzzynav replay``."""
     controller = tmp_path / "paper_baseline.json"
     save_controller(controller, ControllerFile.from_params(paper_baseline(), ControllerLimits()))
-    world = get_scenario("paper_c")(1)
-    rig = make_rig(world, scale=TIME_SCALE, lidar_params=LidarParams(), rng=None)
     log_path = tmp_path / "x.mcap"
-    (wx, wy), (gx, gy) = world.waypoints[0]
-    try:
-        code = main(["drive", str(controller), "--lidar", rig.lidar.port,
-                     "--motors", rig.board.port, "--waypoint", f"{wx},{wy}",
-                     "--goal", f"{gx},{gy}", "--log", str(log_path),
-                     "--time-scale", str(TIME_SCALE), "--board-watchdog", "1.0",
-                     "--max-time", "120"])
-    finally:
-        close_rig(rig)
-    assert code == 0
+    code = main(["drive", str(controller), "--emulate", "paper_c", "--time-scale",
+                 str(TIME_SCALE), "--board-watchdog", "1.0", "--max-time", "120",
+                 "--log", str(log_path)])
+    assert code == 0, capsys.readouterr().err[-500:]
     counts: Counter[str] = Counter()
     with log_path.open("rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
@@ -48,12 +39,18 @@ def test_drive_writes_an_mcap_log_that_replays_to_1e9(tmp_path, capsys) -> None:
             counts[channel.topic] += 1
             if channel.topic == "/fuzzynav/mode":
                 last_mode = decoded.data
+            if channel.topic == "/ground_truth/odom":
+                truth = decoded.pose.pose.position
         notes = {m.name: m.metadata for m in reader.iter_metadata()}
     steps = counts["/scan"]
     assert steps > 100 and counts["/wheel_cmd"] == counts["/joint_states"] == steps
+    assert counts["/ground_truth/odom"] == steps  # the emulated robot's own pose
     assert counts["/fuzzynav/zones"] == steps and counts["/fuzzynav/route"] == 1
     assert last_mode == "ARRIVED"
     assert json.loads(notes["drive_stop"]["reason"]) == "arrived"
+    world = get_scenario("paper_c")(1, 0)
+    goal = world.waypoints[0, int(world.n_waypoints[0]) - 1]
+    assert abs(truth.x - goal[0]) + abs(truth.y - goal[1]) < 0.6
     capsys.readouterr()
     assert main(["replay", str(log_path), "--controller", str(controller),
                  "--tolerance", "1e-9", "--json", str(tmp_path / "replay.json")]) == 0
