@@ -38,6 +38,7 @@ from fuzzynav.controllers.navigator import MODE_ARRIVED, MODE_OAFLC, MODE_STOP, 
 from fuzzynav.controllers.obstacles import ObstacleEstimates
 from fuzzynav.controllers.waypoints import advance_waypoints
 from fuzzynav.robot import LidarParams, RobotParams
+from fuzzynav.sim._trig import cos_sin
 from fuzzynav.sim.backend import BACKENDS
 from fuzzynav.sim.kernels import Kernels, select_kernels
 from fuzzynav.sim.kinematics import (
@@ -272,7 +273,7 @@ def step(config: RolloutConfig, world: World, state: SimState, policy: Policy,
     # appearance waits, a period at a time, until the robot is clear of it.
     # Reactive pedestrians see the robot where it was at t, driving at its wheels' speed then.
     delay = state.appear_delay_s
-    heading = np.stack([np.cos(state.pose[:, 2]), np.sin(state.pose[:, 2])], axis=-1)
+    heading = np.stack(cos_sin(state.pose[:, 2]), axis=-1)  # the same bits on every CPU
     robot_velocity = state.wheel_speeds_mps.mean(axis=1)[:, None] * heading  # (B, 2) [m/s]
     obs_next = kernels.advance_obstacles(_delayed(world.obstacles, delay), world.walls,
                                          world.wall_valid, state.obstacles, t_next, dt,

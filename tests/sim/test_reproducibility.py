@@ -2,9 +2,9 @@
 
 Another CPU is emulated in a subprocess: numpy's dispatch limited to its baseline
 (``NPY_DISABLE_CPU_FEATURES``) and numba compiling for a generic x86-64 (``NUMBA_CPU_NAME``).
-A small warehouse rollout (lidar noise, wheel slip, perception, both backends) must hash the
-same under each setting; numpy's own float32 ``sin`` is hashed beside it to show the setting
-did change what the CPU computes.
+Small warehouse and corridor rollouts (lidar noise, wheel slip, perception, social-force
+walkers, both backends) must hash the same under each setting; numpy's own float32 ``sin`` is
+hashed beside it to show the setting did change what the CPU computes.
 """
 
 from __future__ import annotations
@@ -37,15 +37,18 @@ def digest(*arrays):
 
 out = {"numpy_f32_sin": digest(np.sin(np.linspace(-10, 10, 10001, dtype=np.float32)))}
 seeds = [3, 4]
-scenario = get_scenario("warehouse")
-world = stack_worlds([scenario.generate(scenario.params_type(), 1, np.random.default_rng(s))
-                      for s in seeds])
 navigator = FuzzyNavigator.from_params(paper_baseline(), ControllerLimits())
-for backend in BACKENDS:
-    config = RolloutConfig(max_time_s=8.0, wheel_slip_std=0.02, backend=backend, record=True)
-    result = rollout(world, navigator_policy(navigator, backend), config, ScenarioNoise(seeds, 1))
-    t = result.trajectory
-    out[backend] = digest(t.pose, t.est_pose, t.mode, result.final.tracks.centre_xy)
+for name in ("warehouse", "corridor"):  # the corridor's people are social-force walkers
+    scenario = get_scenario(name)
+    world = stack_worlds([scenario.generate(scenario.params_type(), 1, np.random.default_rng(s))
+                          for s in seeds])
+    for backend in BACKENDS:
+        config = RolloutConfig(max_time_s=8.0, wheel_slip_std=0.02, backend=backend, record=True)
+        result = rollout(world, navigator_policy(navigator, backend), config,
+                         ScenarioNoise(seeds, 1))
+        t = result.trajectory
+        out[name + " " + backend] = digest(t.pose, t.est_pose, t.mode, t.obstacle_xy,
+                                           result.final.tracks.centre_xy)
 print(json.dumps(out))
 """
 
@@ -83,8 +86,12 @@ def test_a_rollout_is_bitwise_the_same_under_other_cpu_features():
     host = runs["host"]
     # the emulation is real: numpy's own SIMD float32 sin changes with its dispatch
     assert runs["numpy baseline SIMD"]["numpy_f32_sin"] != host["numpy_f32_sin"]
+    keys = [k for k in host if k != "numpy_f32_sin"]
+    assert len(keys) == 2 * len(backends)
     for name, run in runs.items():
-        for backend in backends:
-            assert run[backend] == host[backend], (name, backend)
-    assert len({host[b] for b in backends}) == 1  # and both backends agree bitwise
+        for key in keys:
+            assert run[key] == host[key], (name, key)
+    # and both backends agree bitwise where no social force runs (its numpy and compiled
+    # versions are held to each other to a tolerance, not bitwise)
+    assert len({host[f"warehouse {b}"] for b in backends}) == 1
 
