@@ -10,7 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+from fuzzynav.logs.messages import build
 
 __all__ = ["mcap_to_bag"]
 
@@ -48,7 +48,7 @@ def mcap_to_bag(mcap_path: str | Path, out: str | Path, ros_version: int = 2) ->
             data = message.data
             if ros_version == 1:
                 ros2 = typestore.deserialize_cdr(data, typename)
-                data = store1.serialize_ros1(_as_ros1(ros2, typename, store1), typename)
+                data = store1.serialize_ros1(build(ros2, typename, store1), typename)
             writer.write(connections[channel.id], message.log_time, data)
     return out
 
@@ -62,41 +62,3 @@ def _ensure_ros1_type(typename: str, store2: Any, store1: Any) -> None:
 
     text = store2.generate_msgdef(typename, ros_version=1)[0].split("=" * 80)[0]
     store1.register(get_types_from_msg(text, typename))
-
-
-def _as_ros1(value: Any, typename: str, store1: Any) -> Any:
-    """The ROS 1 message ``typename`` with the fields of the ROS 2 message ``value`` (absent
-    ones zero or empty)."""
-    fields = store1.fielddefs[typename][1]
-    kwargs = {name: _field(getattr(value, name, None), spec, store1) for name, spec in fields}
-    return store1.types[typename](**kwargs)
-
-
-def _field(value: Any, spec: tuple, store1: Any) -> Any:
-    from rosbags.typesys.store import Nodetype
-
-    kind, detail = spec
-    if kind == Nodetype.NAME:
-        if value is None:
-            return _as_ros1(_Empty(), detail, store1)
-        return _as_ros1(value, detail, store1)
-    if kind == Nodetype.BASE:
-        base = detail[0]
-        if value is not None:
-            return value
-        return "" if base == "string" else False if base == "bool" else 0
-    (inner_kind, inner), _ = detail  # SEQUENCE or ARRAY
-    items = [] if value is None else value
-    if inner_kind == Nodetype.BASE:
-        if inner[0] == "string":
-            return list(items)
-        return np.asarray(items, dtype=np.dtype(_NUMPY.get(inner[0], inner[0])))
-    return [_as_ros1(item, inner, store1) for item in items]
-
-
-class _Empty:
-    """A message with no fields set."""
-
-
-_NUMPY = {"float32": "float32", "float64": "float64", "byte": "uint8", "char": "uint8",
-          "uint8": "uint8", "int8": "int8", "bool": "bool"}

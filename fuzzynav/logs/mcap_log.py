@@ -12,7 +12,6 @@ robot perceived.
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, is_dataclass
 from pathlib import Path
@@ -75,14 +74,21 @@ class McapLog:
     def __init__(self, path: str | Path, *, robot: Any, lidar: Any, waypoints: Sequence,
                  start_pose: Sequence[float], zones: ZoneGeometry | None = None,
                  meta: dict[str, Any] | None = None) -> None:
-        from mcap_ros2.writer import Writer
+        from mcap.writer import Writer
+        from rosbags.typesys import Stores, get_typestore
 
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file = self.path.open("wb")
+        # the mcap writer with rosbags' CDR serialiser (numpy arrays in one piece; mcap-ros2-
+        # support's own encoder packs them number by number, 20 ms a step for a 400-beam scan)
         self._writer = Writer(self._file)
-        self._schemas = {t: self._writer.register_msgdef(t, msg.msgdef(t))
-                         for t in sorted(set(msg.TOPICS.values()))}
+        self._writer.start(profile="ros2", library="fuzzynav")
+        self._store = get_typestore(Stores.ROS2_HUMBLE)
+        schemas = {t: self._writer.register_schema(t, "ros2msg", msg.msgdef(t).encode())
+                   for t in sorted(set(msg.TOPICS.values()))}
+        self._channels = {topic: self._writer.register_channel(topic, "cdr", schemas[t])
+                          for topic, t in msg.TOPICS.items()}
         self.robot, self.lidar, self.zones = robot, lidar, zones
         self.waypoints = np.asarray(waypoints, dtype=float).reshape(-1, 2)
         self.start_pose = tuple(float(v) for v in start_pose)
@@ -95,13 +101,14 @@ class McapLog:
 
     def _write(self, topic: str, t_s: float, message: dict[str, Any]) -> None:
         ns = msg.stamp_ns(t_s)
-        self._writer.write_message(topic, self._schemas[msg.TOPICS[topic]], message,
-                                   log_time=ns, publish_time=ns, sequence=self._sequence)
+        typename = msg.TOPICS[topic]
+        data = self._store.serialize_cdr(msg.build(message, typename, self._store), typename)
+        self._writer.add_message(self._channels[topic], log_time=ns, data=bytes(data),
+                                 publish_time=ns, sequence=self._sequence)
 
     def _start(self, t_s: float) -> None:
         self._started = True
-        raw = self._writer._writer  # the mcap Writer under mcap_ros2's: metadata records
-        raw.add_metadata("fuzzynav", {k: json.dumps(v) for k, v in self._meta.items()})
+        self._writer.add_metadata("fuzzynav", {k: json.dumps(v) for k, v in self._meta.items()})
         self._write("/fuzzynav/route", t_s, msg.path(t_s, self.waypoints))
         self._write("/tf_static", t_s, msg.transforms(t_s, [("base_link", "laser",
                                                               (0.0, 0.0, 0.0))]))
@@ -138,7 +145,7 @@ class McapLog:
 
     def note(self, name: str, fields: dict[str, Any]) -> None:
         """A metadata record (the drive's stop reason, an episode's outcome)."""
-        self._writer._writer.add_metadata(name, {k: json.dumps(v) for k, v in fields.items()})
+        self._writer.add_metadata(name, {k: json.dumps(v) for k, v in fields.items()})
 
     def close(self) -> None:
         if self._file.closed:
@@ -244,6 +251,3 @@ def write_simulated_episode(path: str | Path, world: Any, policy: Any, config: A
                              "duration_s": state.k * config.robot.control_period_s})
     return state
 
-
-def _finite(value: float) -> float | None:
-    return float(value) if math.isfinite(value) else None

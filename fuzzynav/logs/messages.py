@@ -106,7 +106,7 @@ def laser_scan(t_s: float, angles: np.ndarray, ranges: np.ndarray, range_min_m: 
     return {"header": header(t_s, "laser"), "angle_min": a0, "angle_max": a1,
             "angle_increment": inc, "time_increment": scan_time_s / max(n, 1),
             "scan_time": scan_time_s, "range_min": range_min_m, "range_max": range_max_m,
-            "ranges": np.asarray(ranges, dtype=np.float32).tolist(), "intensities": []}
+            "ranges": np.asarray(ranges, dtype=np.float32), "intensities": []}
 
 
 def float64_array(labels: Sequence[tuple[str, int]], data: np.ndarray) -> dict[str, Any]:
@@ -114,7 +114,7 @@ def float64_array(labels: Sequence[tuple[str, int]], data: np.ndarray) -> dict[s
     for label, size in labels:
         dims.append({"label": label, "size": int(size), "stride": stride})
     return {"layout": {"dim": dims, "data_offset": 0},
-            "data": np.asarray(data, np.float64).tolist()}
+            "data": np.asarray(data, np.float64)}
 
 
 def scan_exact(t_s: float, angles: np.ndarray, ranges: np.ndarray) -> dict[str, Any]:
@@ -206,28 +206,61 @@ def zone_markers(t_s: float, outline_xy: np.ndarray) -> dict[str, Any]:
 
 
 def hull_outline(centre_xy: Sequence[float], heading_rad: float, r1: float, x: float, r2: float,
-                 n: int = 48) -> np.ndarray:
+                 n: int = 24) -> np.ndarray:
     """(M, 2) closed outline of the convex hull of the disc (centre, r1) and the disc of
-    radius r2 at x ahead along the heading: a zone of Eqs. (10)-(12)."""
+    radius r2 at x ahead along the heading: a zone of Eqs. (10)-(12).
+
+    The outer tangents touch both discs at the angle phi from the heading with
+    ``cos phi = (r1 - r2) / x``: the outline is the second disc's arc within phi of the
+    heading and the first disc's arc behind (the larger disc alone when one holds the other).
+    """
     c1 = np.asarray(centre_xy, float)
+    r2 = max(float(r2), 0.0)
+    if x <= abs(r1 - r2):  # one disc inside the other
+        c, r = (c1, r1) if r1 >= r2 else (c1 + x * np.array([math.cos(heading_rad),
+                                                               math.sin(heading_rad)]), r2)
+        a = heading_rad + np.linspace(0.0, 2.0 * np.pi, 2 * n + 1)
+        return c + r * np.stack([np.cos(a), np.sin(a)], axis=1)
     c2 = c1 + x * np.array([math.cos(heading_rad), math.sin(heading_rad)])
-    t = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
-    ring = np.stack([np.cos(t), np.sin(t)], axis=1)
-    pts = np.vstack([c1 + r1 * ring, c2 + max(r2, 0.0) * ring])
-    pts = pts[np.lexsort((pts[:, 1], pts[:, 0]))]
+    phi = math.acos((r1 - r2) / x)
+    front = heading_rad + np.linspace(-phi, phi, n)
+    back = heading_rad + np.linspace(phi, 2.0 * np.pi - phi, n)
+    pts = np.vstack([c2 + r2 * np.stack([np.cos(front), np.sin(front)], axis=1),
+                     c1 + r1 * np.stack([np.cos(back), np.sin(back)], axis=1)])
+    return np.vstack([pts, pts[:1]])
+def build(value: Any, typename: str, store: Any) -> Any:
+    """The rosbags message object ``typename`` of ``store`` with the fields of ``value`` (a dict
+    as built here, or another message object); fields it lacks are zero or empty. Sequences of
+    numbers become numpy arrays, which rosbags serialises in one piece."""
+    from rosbags.typesys.store import Nodetype
 
-    def chain(points: np.ndarray) -> list[np.ndarray]:
-        out: list[np.ndarray] = []
-        for p in points:
-            while len(out) >= 2 and _cross(out[-1] - out[-2], p - out[-2]) <= 0:
-                out.pop()
-            out.append(p)
-        return out
+    def get(obj: Any, name: str) -> Any:
+        if obj is None:
+            return None
+        return obj.get(name) if isinstance(obj, dict) else getattr(obj, name, None)
 
-    lower, upper = chain(pts), chain(pts[::-1])
-    hull = np.array(lower[:-1] + upper[:-1])
-    return np.vstack([hull, hull[:1]])
+    def field(v: Any, spec: tuple) -> Any:
+        kind, detail = spec
+        if kind == Nodetype.NAME:
+            return build(v, detail, store)
+        if kind == Nodetype.BASE:
+            base = detail[0]
+            if v is None:
+                return "" if base == "string" else False if base == "bool" else 0
+            return v
+        (inner_kind, inner), _ = detail  # a SEQUENCE or an ARRAY
+        items = [] if v is None else v
+        if inner_kind == Nodetype.BASE:
+            if inner[0] == "string":
+                return list(items)
+            dtype = np.dtype(_DTYPES.get(inner[0], inner[0]))
+            if isinstance(items, bytes | bytearray):
+                return np.frombuffer(items, dtype=np.uint8).astype(dtype)
+            return np.asarray(items, dtype=dtype)
+        return [build(item, inner, store) for item in items]
+
+    fields = store.fielddefs[typename][1]
+    return store.types[typename](**{name: field(get(value, name), spec) for name, spec in fields})
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> float:
-    return float(a[0] * b[1] - a[1] * b[0])
+_DTYPES = {"byte": "uint8", "char": "uint8", "octet": "uint8"}

@@ -132,3 +132,14 @@ def test_a_different_controller_is_reported_where_it_differs(episode):
     report = replay(read_log(path), ctrl, tolerance_mps=1e-6)
     assert not report.agrees and report.differing and report.max_abs_diff_mps > 1e-3
     assert "differs from t =" in report.summary()
+
+
+def test_the_zone_outline_encloses_the_hull_area():
+    from fuzzynav.controllers.zones import hull_area
+    from fuzzynav.logs.messages import hull_outline
+
+    for r1, x, r2 in ((0.8, 1.0, 0.3), (0.5, 1.2, 0.9), (0.6, 0.0, 0.4), (0.6, 0.1, 0.9)):
+        pts = hull_outline((1.0, -2.0), 0.7, r1, x, r2, n=400)
+        area = 0.5 * abs(np.sum(pts[:-1, 0] * pts[1:, 1] - pts[1:, 0] * pts[:-1, 1]))
+        assert area == pytest.approx(float(hull_area(np.array(r1), np.array(x),
+                                                     np.array(r2))), rel=1e-3)
