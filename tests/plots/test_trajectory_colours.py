@@ -8,7 +8,7 @@ import numpy as np
 
 from fuzzynav.controllers import FuzzyNavigator, paper_baseline
 from fuzzynav.params import ControllerLimits
-from fuzzynav.plots.trajectory import _MODE_COLOURS, ZoneStyle, plot_episode
+from fuzzynav.plots.trajectory import _MODE_COLOURS, plot_episode
 from fuzzynav.sim.policies import navigator_policy
 from fuzzynav.sim.rollout import RolloutConfig, rollout
 from fuzzynav.sim.scenarios import get_scenario
@@ -22,7 +22,7 @@ def test_zones_have_their_own_colours_and_the_legend_stays_off_the_map(tmp_path)
     nav = FuzzyNavigator.from_params(paper_baseline(), ControllerLimits())
     out = rollout(world, navigator_policy(nav), RolloutConfig(max_time_s=30.0, record=True), 0)
     assert (out.trajectory.mode[0] == 1).any()  # an OAFLC switch, so zones are drawn
-    fig = plot_episode(world, out.trajectory, 0, tmp_path / "w.png", zones=ZoneStyle())
+    fig = plot_episode(world, out.trajectory, 0, tmp_path / "w.png", zones=nav)
     ax = fig.axes[0]
     legend = ax.get_legend()
     labels = [t.get_text() for t in legend.get_texts()]
