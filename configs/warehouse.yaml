@@ -49,6 +49,7 @@ cost:
   near_miss: 1.0               # weight of the mean shortfall of the least clearance below
   near_miss_m: 0.1             #   this [m] (0 at or beyond it, 1 at contact)
   smoothness: 0.0              # weight of the mean |jerk|; 0 leaves it out
+  wiggle: 0.0                  # weight of the mean turn reversals per metre; 0 leaves it out
 search:
   sampler: {type: cmaes, sigma0: 0.15}
   generations: 75

@@ -238,6 +238,7 @@ class CostConfig:
     collision: float = spec(10.0, ge=0.0)  # weight of the fraction of episodes that collide
     timeout: float = spec(5.0, ge=0.0)  # weight of the fraction of episodes that time out
     smoothness: float = spec(0.0, ge=0.0)  # weight of mean |wheel acceleration| [s^2/m]; 0: off
+    wiggle: float = spec(0.0, ge=0.0)  # weight of mean turn reversals per metre [m]; 0: off
     near_miss: float = spec(0.0, ge=0.0)  # weight of the mean near-miss shortfall; 0: off
     near_miss_m: float = spec(0.1, gt=0.0)  # clearance below this counts as a near miss [m]
 

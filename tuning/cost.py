@@ -7,6 +7,7 @@ outer, scenario inner), one entry per episode:
 - ``collision``: bool, the episode ended in contact;
 - ``timeout``: bool, the episode ran out of time without arriving;
 - ``smoothness`` (optional): mean absolute wheel acceleration [m/s^2];
+- ``wiggle`` (optional): turn-rate sign changes per metre of path [1/m];
 - ``clearance_m`` (optional): smallest distance to any obstacle during the episode [m].
 
 Any further entries are averaged into the per-candidate summaries and otherwise ignored.
@@ -64,6 +65,10 @@ def scalar_cost(metrics: Mapping[str, np.ndarray], weights: CostConfig) -> np.nd
         if "smoothness" not in mean:
             raise KeyError("cost.smoothness > 0 but the episode metrics lack 'smoothness'")
         cost = cost + weights.smoothness * mean["smoothness"]
+    if weights.wiggle > 0:
+        if "wiggle" not in mean:
+            raise KeyError("cost.wiggle > 0 but the episode metrics lack 'wiggle'")
+        cost = cost + weights.wiggle * mean["wiggle"]
     return np.where(np.isnan(cost), np.inf, cost)
 
 

@@ -64,6 +64,7 @@ def episode_metrics(result: RolloutResult) -> dict[str, np.ndarray]:
         "timeout": m.timeout.astype(bool),
         "arrived": m.arrived.astype(bool),
         "smoothness": m.mean_abs_jerk_mps3,
+        "wiggle": m.turn_reversals_per_m,
         "angular_accel_radps2": m.mean_abs_angular_accel_radps2,
         "clearance_m": m.min_clearance_m,
         "time_to_goal_s": m.time_to_goal_s,

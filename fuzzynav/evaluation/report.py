@@ -103,7 +103,7 @@ def format_table(table: list[dict[str, Any]]) -> str:
     """A plain-text table of :func:`rows`, then success by difficulty and the bar."""
     head = (f"{'controller':<22} {'n':>4} {'success [95% CI]':>18} {'collision [95% CI]':>18} "
             f"{'timeout [95% CI]':>18} {'path':>6} {'t_goal':>7} {'clear':>6} {'|jerk|':>7} "
-            f"{'ms/step':>8} {'1 robot':>8}")
+            f"{'wiggle':>6} {'ms/step':>8} {'1 robot':>8}")
     lines = [head, "-" * len(head)]
     for r in table:
         lines.append(
@@ -111,10 +111,12 @@ def format_table(table: list[dict[str, Any]]) -> str:
             f"{_rate(r, 'collision'):>18} {_rate(r, 'timeout'):>18} "
             f"{_f(r['path_ratio'], '.3f'):>6} {_f(r['time_to_goal_s'], '.1f'):>7} "
             f"{_f(r['min_clearance_m'], '.2f'):>6} {_f(r['mean_abs_jerk_mps3'], '.2f'):>7} "
+            f"{_f(r.get('turn_reversals_per_m'), '.2f'):>6} "
             f"{r['compute_ms_per_step']:>8.3f} {r['single_ms_per_step']:>8.3f}")
     lines.append("path: path-length ratio of arrived episodes; t_goal [s]; clear: mean minimum "
-                 "clearance [m]; |jerk| [m/s^3]; ms/step: controller time per robot-step in the "
-                 "batch; 1 robot: the same for one scenario driven alone")
+                 "clearance [m]; |jerk| [m/s^3]; wiggle: turn reversals per metre [1/m]; "
+                 "ms/step: controller time per robot-step in the batch; 1 robot: the same for "
+                 "one scenario driven alone")
     families = list(table[0].get("by_family", {}))
     if len(families) > 1:
         lines.append("")

@@ -27,7 +27,7 @@ __all__ = ["Contender", "EvaluationRun", "baseline_contender", "controller_conte
            "evaluate_contenders", "split_root_seed", "split_scenarios"]
 
 _METRICS = ("arrived", "collided", "timeout", "path_ratio", "time_to_goal_s", "min_clearance_m",
-            "mean_abs_jerk_mps3", "path_length_m", "goal_error_m")
+            "mean_abs_jerk_mps3", "turn_reversals_per_m", "path_length_m", "goal_error_m")
 
 
 @dataclass(frozen=True)

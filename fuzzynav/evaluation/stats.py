@@ -102,8 +102,9 @@ def summarise_episodes(m: Mapping[str, np.ndarray]) -> dict[str, Any]:
     """The table row of one controller from its per-episode metrics.
 
     ``m`` holds (E,) ``arrived``, ``collided``, ``timeout``, ``path_ratio`` (raw, driven over
-    route), ``time_to_goal_s``, ``min_clearance_m`` and ``mean_abs_jerk_mps3``. Path ratio and
-    time to goal are means over the episodes that arrived; clearance and jerk over all.
+    route), ``time_to_goal_s``, ``min_clearance_m``, ``mean_abs_jerk_mps3`` and, when present,
+    ``turn_reversals_per_m`` (the wiggle). Path ratio and time to goal are means over the
+    episodes that arrived; clearance, jerk and wiggle over all.
     """
     arrived = np.asarray(m["arrived"], bool)
     out: dict[str, Any] = {"episodes": int(arrived.size)}
@@ -115,6 +116,8 @@ def summarise_episodes(m: Mapping[str, np.ndarray]) -> dict[str, Any]:
     out["time_to_goal_s"] = _mean(np.where(arrived, m["time_to_goal_s"], np.nan))
     out["min_clearance_m"] = _mean(m["min_clearance_m"])
     out["mean_abs_jerk_mps3"] = _mean(m["mean_abs_jerk_mps3"])
+    if "turn_reversals_per_m" in m:
+        out["turn_reversals_per_m"] = _mean(m["turn_reversals_per_m"])
     return out
 
 

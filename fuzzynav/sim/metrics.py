@@ -3,6 +3,12 @@
 The rollout feeds :func:`accumulate` once per control period with the true motion of each
 episode still running, then :func:`finalize` turns the running sums into :class:`EpisodeMetrics`.
 Derivatives are backward differences at the control period, from rest at t = 0.
+
+Wiggle (a sawtooth path along a rack, steering toward the waypoint and away from the rack in
+turn) is counted as turn reversals per metre: the changes of sign of the true turn rate,
+ignoring rates below ``TURN_DEADBAND_RADPS`` (driving straight is neither sign), over the path
+length. A smooth avoidance manoeuvre reverses the turn once or twice; a sawtooth many times
+per metre. Jerk (``mean_abs_jerk_mps3``) measures the same roughness in the speed.
 Shape letters: B episodes, S wall segments, K obstacles, W waypoints.
 """
 
@@ -21,6 +27,7 @@ __all__ = [
     "END_COLLISION",
     "END_RUNNING",
     "END_TIMEOUT",
+    "TURN_DEADBAND_RADPS",
     "EpisodeMetrics",
     "MetricsState",
     "accumulate",
@@ -30,6 +37,7 @@ __all__ = [
 ]
 
 END_RUNNING, END_ARRIVED, END_COLLISION, END_TIMEOUT = 0, 1, 2, 3
+TURN_DEADBAND_RADPS = 0.05  # turn rates below this count as straight for the wiggle [rad/s]
 
 
 def clearance(world: World, obstacles: ObstacleState, xy: np.ndarray,
@@ -98,6 +106,8 @@ class MetricsState:
     n_oaflc: np.ndarray  # (B,) int, periods with the avoiding controller active
     n_switches: np.ndarray  # (B,) int, changes of the controller mode
     last_mode: np.ndarray  # (B,) int8, -1 before the first step
+    turn_sign: np.ndarray  # (B,) int8, sign of the last turn beyond the deadband, 0 before any
+    n_turn_reversals: np.ndarray  # (B,) int, changes of that sign
 
     @staticmethod
     def start(gap_m: np.ndarray) -> MetricsState:
@@ -112,6 +122,7 @@ class MetricsState:
             speed_mps=z, accel_mps2=z, omega_radps=z, abs_jerk_sum=z, abs_alpha_sum=z,
             n_steps=np.zeros(b, np.int64), n_oaflc=np.zeros(b, np.int64),
             n_switches=np.zeros(b, np.int64), last_mode=np.full(b, -1, np.int8),
+            turn_sign=np.zeros(b, np.int8), n_turn_reversals=np.zeros(b, np.int64),
         )
 
 
@@ -132,6 +143,9 @@ def accumulate(m: MetricsState, running: np.ndarray, step_m: np.ndarray, speed_m
     contact = gap_m <= 0
     onset = r & contact & ~m.in_contact
     switched = r & (m.last_mode >= 0) & (mode != m.last_mode)
+    sign = np.where(np.abs(omega_radps) > TURN_DEADBAND_RADPS, np.sign(omega_radps), 0)
+    turning = r & (sign != 0)
+    reversed_turn = turning & (m.turn_sign != 0) & (sign != m.turn_sign)
 
     def upd(new, old):
         return np.where(r, new, old)
@@ -152,6 +166,8 @@ def accumulate(m: MetricsState, running: np.ndarray, step_m: np.ndarray, speed_m
         n_oaflc=m.n_oaflc + (r & (mode == oaflc_mode)),
         n_switches=m.n_switches + switched,
         last_mode=upd(mode, m.last_mode).astype(np.int8),
+        turn_sign=np.where(turning, sign, m.turn_sign).astype(np.int8),
+        n_turn_reversals=m.n_turn_reversals + reversed_turn,
     )
 
 
@@ -172,6 +188,7 @@ class EpisodeMetrics:
     min_clearance_m: np.ndarray  # smallest gap between the robot disc and anything [m]
     mean_abs_jerk_mps3: np.ndarray  # mean |d^2 v / dt^2| [m/s^3]
     mean_abs_angular_accel_radps2: np.ndarray  # mean |d omega / dt| [rad/s^2]
+    turn_reversals_per_m: np.ndarray  # wiggle: turn-rate sign changes per metre (of >= 1 m) [1/m]
     oaflc_fraction: np.ndarray  # share of periods driven by the avoiding controller [-]
     n_mode_switches: np.ndarray  # int: controller changes
     waypoints_passed: np.ndarray  # int: intermediate waypoints passed
@@ -197,6 +214,7 @@ def finalize(m: MetricsState, end_reason: np.ndarray, end_time_s: np.ndarray,
         min_clearance_m=m.min_clearance_m.copy(),
         mean_abs_jerk_mps3=m.abs_jerk_sum / steps,
         mean_abs_angular_accel_radps2=m.abs_alpha_sum / steps,
+        turn_reversals_per_m=m.n_turn_reversals / np.maximum(m.path_length_m, 1.0),
         oaflc_fraction=m.n_oaflc / steps,
         n_mode_switches=m.n_switches.copy(),
         waypoints_passed=np.asarray(waypoints_passed).copy(),

@@ -7,6 +7,7 @@ import numpy as np
 from fuzzynav.sim.metrics import (
     END_ARRIVED,
     END_TIMEOUT,
+    TURN_DEADBAND_RADPS,
     MetricsState,
     accumulate,
     clearance,
@@ -68,3 +69,40 @@ def test_accumulate_and_finalize_hand_computed():
     assert out.arrived.tolist() == [True, False] and out.timeout.tolist() == [False, True]
     np.testing.assert_allclose(out.time_to_goal_s[0], 0.4)
     assert np.isnan(out.time_to_goal_s[1])
+
+
+def _loop_turn_reversals(omega_radps: np.ndarray, running: np.ndarray) -> np.ndarray:
+    """Per episode: the sign changes of the turn rate beyond the deadband, one step at a time."""
+    out = np.zeros(omega_radps.shape[1], np.int64)
+    for b in range(omega_radps.shape[1]):
+        last = 0
+        for k in range(omega_radps.shape[0]):
+            w = omega_radps[k, b]
+            if not running[k, b] or abs(w) <= TURN_DEADBAND_RADPS:
+                continue
+            sign = 1 if w > 0 else -1
+            out[b] += last != 0 and sign != last
+            last = sign
+    return out
+
+
+def test_wiggle_counts_turn_reversals_per_metre_as_the_loop_reference():
+    rng = np.random.default_rng(2)
+    steps, batch, dt = 60, 5, 0.1
+    omega = rng.normal(0.0, 0.3, (steps, batch))  # [rad/s]
+    omega[:, 0] = 0.4 * np.sign(np.sin(np.arange(steps) * dt * 2 * np.pi))  # a sawtooth, 1 Hz
+    omega[:, 1] = 0.02 * (-1.0) ** np.arange(steps)  # jitter inside the deadband: straight
+    omega[:, 2] = 0.3  # one steady turn
+    running = np.ones((steps, batch), bool)
+    running[40:, 3] = False
+    m = MetricsState.start(np.ones(batch))
+    for k in range(steps):
+        m = accumulate(m, running[k], np.full(batch, 0.05), np.full(batch, 0.5), omega[k],
+                       np.ones(batch), np.zeros(batch, np.int8), (k + 1) * dt, dt)
+    out = finalize(m, np.full(batch, END_TIMEOUT), np.full(batch, steps * dt), np.zeros(batch),
+                   np.ones(batch), np.zeros(batch))
+    ref = _loop_turn_reversals(omega, running)
+    assert m.n_turn_reversals.tolist() == ref.tolist()
+    assert ref[0] == 11 and ref[1] == 0 and ref[2] == 0 and ref[4] > 5
+    path = 0.05 * running.sum(axis=0)  # [m]
+    np.testing.assert_allclose(out.turn_reversals_per_m, ref / np.maximum(path, 1.0))

@@ -38,6 +38,16 @@ def test_missing_metric_names_the_contract() -> None:
         scalar_cost({"path_ratio": np.ones((1, 1)), "collision": np.zeros((1, 1))}, CostConfig())
     with pytest.raises(KeyError, match="smoothness"):
         scalar_cost(_metrics(), CostConfig(smoothness=1.0))
+    with pytest.raises(KeyError, match="wiggle"):
+        scalar_cost(_metrics(), CostConfig(wiggle=1.0))
+
+
+def test_wiggle_adds_its_weighted_mean() -> None:
+    m = _metrics()
+    m["path_ratio"] = np.array([[1.0, 1.2], [1.5, 1.5]])
+    m["wiggle"] = np.array([[0.5, 1.5], [0.0, 2.0]])  # turn reversals per metre
+    extra = scalar_cost(m, CostConfig(wiggle=0.5)) - scalar_cost(m, CostConfig())
+    np.testing.assert_allclose(extra, [0.5, 0.5])
 
 
 def test_near_miss_adds_the_mean_shortfall_below_the_margin() -> None:
