@@ -26,6 +26,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="YAML config: scenarios, time limit, noise, and the robot the "
                              "baselines drive (a controller file drives its own robot, lidar "
                              "and perception)")
+    parser.add_argument("--simulator", choices=("batch", "irsim"), default="batch",
+                        help="batch: the project's simulator; irsim: the controller files "
+                             "driven by the runtime in ir-sim (the 'irsim' extra), in the "
+                             "split's worlds converted")
     parser.add_argument("--split", choices=("train", "validation", "test"), default="test")
     parser.add_argument("--episodes", type=int, metavar="N",
                         help="the first N scenarios of the split (default: all of it)")
@@ -100,6 +104,8 @@ def run(args: argparse.Namespace) -> int:
     except (ControllerFileError, ValueError, OSError) as err:
         return fail(str(err))
     generators = tuple((g.type, g.params) for g in config.scenarios.generators)
+    if args.simulator == "irsim":
+        return _run_irsim(args, config, generators, seeds, kinds, settings.max_time_s, fail)
     result = evaluate_contenders(contenders, generators, settings, seeds, kinds,
                                  show=0 if args.no_report else args.show,
                                  progress=False if args.no_progress else None)
@@ -120,4 +126,44 @@ def run(args: argparse.Namespace) -> int:
                                              encoding="utf-8")
         plot_evaluation(table, result.shown, result.metrics, out / "evaluation.png")
         print(f"report: {out / 'evaluation.png'}, {out / 'evaluation.json'}", file=sys.stderr)
+    return 0
+
+
+def _run_irsim(args, config, generators, seeds, kinds, max_time_s: float, fail) -> int:
+    """``--simulator irsim``: each controller file on the split's worlds in ir-sim."""
+    from fuzzynav.evaluation.irsim import evaluate_irsim, format_irsim_table, irsim_available
+    from tuning.simulation import scenario_batch
+
+    if args.baseline:
+        return fail("--simulator irsim drives controller files through the runtime; "
+                    "baselines run in the batch simulator only")
+    if not args.controllers:
+        return fail("--simulator irsim needs a controller file")
+    if not irsim_available():
+        return fail("--simulator irsim needs ir-sim (pip install 'fuzzynav[irsim]')")
+    world = scenario_batch(generators, seeds, kinds)
+    tty = sys.stderr.isatty() and not args.no_progress
+
+    def progress(done: int, total: int) -> None:
+        if args.no_progress:
+            return
+        if tty:
+            print(f"\rir-sim: {done}/{total} episodes", end="" if done < total else "\n",
+                  file=sys.stderr, flush=True)
+        elif done == total or done % 10 == 0:
+            print(f"ir-sim: {done}/{total} episodes", file=sys.stderr, flush=True)
+
+    table = [evaluate_irsim(path, world, max_time_s, seed=int(seeds[0]), progress=progress)
+             for path in args.controllers]
+    if args.json:
+        print(json.dumps(table, indent=2))
+    else:
+        print(f"{config.name}, {args.split} split in ir-sim: {len(seeds)} scenarios")
+        print(format_irsim_table(table))
+    if not args.no_report:
+        out = Path(args.out) if args.out else config.run_dir / "evaluation"
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "evaluation_irsim.json").write_text(json.dumps(table, indent=2) + "\n",
+                                                   encoding="utf-8")
+        print(f"report: {out / 'evaluation_irsim.json'}", file=sys.stderr)
     return 0
