@@ -10,6 +10,10 @@
 4. the deployable runtime's time per step on a 400-beam scan (``fuzzynav.runtime``);
 5. a floor map (``fuzzynav.sim.map_bench``): a 400-beam scan on a 30 x 30 m map at 5 cm by the
    grid march and by the segment caster, and the closed loop on that map beside the warehouse.
+6. when ir-sim is installed (the ``irsim`` extra), the reference row: ir-sim's world-steps/s
+   (one step and one lidar scan of the robot) on the closed loop's world (episode 0, the same
+   beams and movers, converted by ``fuzzynav.evaluation.irsim``), measured right after the
+   closed loop, and the closed loop's robot-steps/s as a multiple of it.
 
 Numerical thread pools are pinned to one thread when this module is imported, which the
 ``fuzzynav`` command does before numpy loads; the result records the setting and whether it
@@ -59,16 +63,17 @@ class BenchSizes:
     runtime_steps: int  # runtime steps timed
     map_size_m: float = 30.0  # side of the square floor map [m]
     map_batch: int = 64  # episodes (scans) of the floor-map rows
+    irsim_steps: int = 50  # ir-sim world-steps timed (when ir-sim is installed)
 
 
 QUICK = BenchSizes(fis_n=50_000, fis_repeats=3, skfuzzy_n=300, loop_n=300,
                    batch_sizes=(16, 64, 256, 512), sim_steps=5, loop_episodes=2, n_beams=400,
                    n_moving=10, population=8, scenarios=8, max_time_s=10.0,
-                   generation_repeats=1, runtime_steps=50)
+                   generation_repeats=1, runtime_steps=50, irsim_steps=20)
 FULL = BenchSizes(fis_n=100_000, fis_repeats=5, skfuzzy_n=2_000, loop_n=2_000,
                   batch_sizes=(1, 16, 64, 256, 1024), sim_steps=20, loop_episodes=8,
                   n_beams=400, n_moving=10, population=16, scenarios=16, max_time_s=30.0,
-                  generation_repeats=2, runtime_steps=300)
+                  generation_repeats=2, runtime_steps=300, irsim_steps=100)
 
 
 def _paper_file():
@@ -98,6 +103,36 @@ def _closed_loop(s: BenchSizes) -> dict[str, Any]:
                              policy_factory=policy,
                              n_beams=s.n_beams, n_moving=s.n_moving,
                              loop_episodes=s.loop_episodes, memory_batch=None)
+
+
+def _irsim(s: BenchSizes) -> dict[str, Any] | None:
+    """ir-sim's world-steps/s on the closed loop's world, or None without ir-sim."""
+    from fuzzynav.evaluation.irsim import irsim_available
+
+    if not irsim_available():
+        return None
+    import numpy as np
+
+    from fuzzynav.evaluation.irsim import make_env, world_document
+    from fuzzynav.robot import LidarParams, RobotParams
+    from fuzzynav.sim.bench import bench_world
+
+    world = bench_world(1, n_moving=s.n_moving)
+    env = make_env(world_document(world, 0, RobotParams(), LidarParams(n_beams=s.n_beams),
+                                  60.0))
+    try:
+        action = np.array([[0.2], [0.1]])  # [m/s], [rad/s]: a slow arc, clear of the racks
+        env.robot.get_lidar_scan()
+        env.step(action=action)  # warm-up
+        t0 = time.perf_counter()
+        for _ in range(s.irsim_steps):
+            env.robot.get_lidar_scan()
+            env.step(action=action)
+        seconds = time.perf_counter() - t0
+    finally:
+        env.end(0)
+    return {"world_steps": s.irsim_steps, "n_beams": s.n_beams, "n_moving": s.n_moving,
+            "world_steps_per_s": s.irsim_steps / seconds}
 
 
 def _generation(s: BenchSizes) -> dict[str, Any]:
@@ -170,6 +205,8 @@ def run_bench(sizes: BenchSizes = FULL, progress: bool = True) -> dict[str, Any]
     fis = _fis(sizes)
     say("closed loop ...")
     loop = _closed_loop(sizes)
+    say("ir-sim reference ...")
+    peer = _irsim(sizes)
     say("one tuning generation with 1 and 2 processes ...")
     generation = _generation(sizes)
     say("runtime ...")
@@ -188,6 +225,9 @@ def run_bench(sizes: BenchSizes = FULL, progress: bool = True) -> dict[str, Any]
         "generation_s_1job": generation["seconds"]["1"],
         "generation_s_2jobs": generation["seconds"]["2"],
         "runtime_step_ms": runtime["mean_ms"],
+        "irsim_world_steps_per_s": peer["world_steps_per_s"] if peer else None,
+        "closed_loop_vs_irsim": (best["best"]["robot_steps_per_s"] / peer["world_steps_per_s"]
+                                 if peer else None),
         "total_s": time.perf_counter() - started,
         "machine": {"platform": platform.platform(), "processor": platform.processor(),
                     "python": platform.python_version(), "cpus": os.cpu_count(),
@@ -199,6 +239,7 @@ def run_bench(sizes: BenchSizes = FULL, progress: bool = True) -> dict[str, Any]
         "generation": generation,
         "runtime": runtime,
         "floor_map": floor,
+        "irsim": peer,
     }
 
 
@@ -227,6 +268,10 @@ def format_bench(r: dict[str, Any]) -> str:
              f"warehouse {f['warehouse_robot_steps_per_s']:,.0f} "
              f"(x{f['map_over_warehouse']:.2f})"),
         ]
+    if r.get("irsim"):
+        rows.append((f"ir-sim world-steps/s ({r['irsim']['n_beams']} beams, "
+                     f"{r['irsim']['n_moving']} movers)", f"{r['closed_loop_vs_irsim']:,.0f} x",
+                     f"ir-sim {r['irsim_world_steps_per_s']:,.1f}"))
     lines = [f"{'measurement':<52} {'fuzzynav':>20}   reference"]
     lines += [f"{a:<52} {b:>20}   {c}" for a, b, c in rows]
     m = r["machine"]

@@ -34,7 +34,6 @@ an outside localiser, ``Controller.step(pose=...)``), and its wheel speeds go to
 from __future__ import annotations
 
 import math
-import os
 import tempfile
 import time
 from collections.abc import Callable, Sequence
@@ -200,14 +199,25 @@ def _mover(obs, k: int, max_time_s: float) -> dict[str, Any]:
 def make_env(doc: dict[str, Any], directory: str | Path | None = None):
     """An ir-sim environment (headless) of a world document; the YAML is written to
     ``directory`` (a temporary one by default) because ir-sim reads worlds from files."""
-    os.environ.setdefault("MPLBACKEND", "Agg")
-    import irsim
     import yaml
+
+    irsim = _import_irsim()
 
     with tempfile.TemporaryDirectory(dir=directory) as tmp:
         path = Path(tmp) / "world.yaml"
         path.write_text(yaml.safe_dump(doc), encoding="utf-8")
         return irsim.make(str(path), display=False, disable_all_plot=True, log_level="ERROR")
+
+
+def _import_irsim():
+    """ir-sim, imported with its backend probing kept off stdout: on a machine without a display
+    it prints a line per matplotlib backend that fails, which would corrupt ``--json``."""
+    import contextlib
+    import io
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        import irsim
+    return irsim
 
 
 def scan_from_irsim(scan: dict[str, Any], n_beams: int) -> tuple[np.ndarray, np.ndarray]:
