@@ -292,6 +292,10 @@ class StorageConfig:
 
     url: str | None = None  # null: journal file results/<name>/journal.log; or postgresql://...
     study: str | None = None  # study name shared by every worker; null: the run's name
+    # Database storages: each worker records a heartbeat of its running trials this often [s];
+    # a trial whose heartbeat is older than grace_s is failed and queued again for any worker.
+    heartbeat_s: int = spec(30, ge=1, le=3600)
+    grace_s: int | None = spec(None, ge=1)  # [s]; null: 4 x heartbeat_s
 
     def __post_init__(self) -> None:
         if self.url is not None and "://" in self.url:
@@ -299,8 +303,11 @@ class StorageConfig:
             if not scheme.startswith(("postgresql", "sqlite", "mysql")):
                 raise ValueError(
                     f"storage.url must be a file path or a postgresql://, sqlite:// "
-                    f"or mysql:// URL, got scheme {scheme!r}"
+                    f"or mysql:// URL, got scheme {scheme[:40]!r}"
                 )
+        if self.grace_s is not None and self.grace_s <= self.heartbeat_s:
+            raise ValueError(f"storage.grace_s ({self.grace_s}) must exceed storage.heartbeat_s "
+                             f"({self.heartbeat_s})")
 
 
 @dataclass(frozen=True)

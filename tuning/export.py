@@ -96,13 +96,14 @@ def export_results(
     *,
     interrupted: bool = False,
     seed: int | None = None,
+    resumed: bool = False,
 ) -> Selection | None:
     """Select, evaluate and write everything; None when the study has no COMPLETE trial."""
     run_dir.mkdir(parents=True, exist_ok=True)
     names = tuple(objective.names)
     complete = [t for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
                 if set(t.params) == set(names)]
-    _write_run_record(config, study, run_dir, complete, seed, interrupted)
+    _write_run_record(config, study, run_dir, complete, seed, interrupted, resumed)
     if not complete:
         return None
     many = len(study.directions) > 1
@@ -323,7 +324,8 @@ def _plot(study: optuna.Study, complete: list[FrozenTrial], run_dir: Path,
 
 
 def _write_run_record(config: TuneConfig, study: optuna.Study, run_dir: Path,
-                      complete: list[FrozenTrial], seed: int | None, interrupted: bool) -> None:
+                      complete: list[FrozenTrial], seed: int | None, interrupted: bool,
+                      resumed: bool) -> None:
     generation_seeds = sorted({int(t.user_attrs["generation_seed"]) for t in complete
                                if "generation_seed" in t.user_attrs})
     doc = {
@@ -331,6 +333,7 @@ def _write_run_record(config: TuneConfig, study: optuna.Study, run_dir: Path,
         "study": study.study_name,
         "storage": redact_url(config.storage.url) or str(run_dir / "journal.log"),
         "interrupted": interrupted,
+        "resumed": resumed,  # the study held trials when this run began (a resume or a join)
         "n_jobs": config.n_jobs,
         "seeds": {
             "worker": config.search.seed if seed is None else seed,

@@ -51,7 +51,8 @@ def run_tuning(
     run_dir = config.run_dir
     run_dir.mkdir(parents=True, exist_ok=True)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    storage = open_storage(config.storage.url, run_dir)
+    storage = open_storage(config.storage.url, run_dir, config.storage.heartbeat_s,
+                           config.storage.grace_s)
     dump_config(config, run_dir / "config.yaml")  # once the storage is known to open
     claim = claim_journal(config.storage.url, run_dir)
     stop = StopFlag()
@@ -62,7 +63,8 @@ def run_tuning(
                                  sole_writer=claim is not None, stop=stop,
                                  on_generation=update)
         selection = export_results(config, objective, outcome.study, run_dir,
-                                   interrupted=outcome.interrupted, seed=seed)
+                                   interrupted=outcome.interrupted, seed=seed,
+                                   resumed=outcome.resumed)
     finally:
         if claim is not None:
             claim.close()

@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import fcntl
 import time
+import warnings
 from pathlib import Path
 from typing import IO
 
+import optuna
 from optuna.storages import BaseStorage, JournalStorage, RDBStorage
 from optuna.storages.journal import JournalFileBackend, JournalFileSymlinkLock
 
@@ -22,6 +24,7 @@ __all__ = ["JOURNAL_FILE", "StorageError", "claim_journal", "is_database_url", "
            "redact_url"]
 
 JOURNAL_FILE = "journal.log"
+_MAX_RETRY = 3  # a trial whose workers died this many times is left FAILed
 # A lock left behind by a killed writer is broken after this long; writes take milliseconds.
 _LOCK_GRACE_S = 10
 
@@ -35,16 +38,20 @@ def is_database_url(url: str | None) -> bool:
     return url is not None and "://" in url
 
 
-def open_storage(url: str | None, run_dir: Path) -> BaseStorage:
+def open_storage(url: str | None, run_dir: Path, heartbeat_s: int = 30,
+                 grace_s: int | None = None) -> BaseStorage:
     """The storage behind ``storage.url``: None -> ``run_dir/journal.log``; a path -> that
-    journal file; a database URL -> an RDB storage (tables created on first use)."""
+    journal file; a database URL -> an RDB storage (tables created on first use) whose workers
+    record heartbeats every ``heartbeat_s``; a trial silent for ``grace_s`` (default 4 x) is
+    failed and queued again (``RetryFailedTrialCallback``), so that a worker that died on any
+    host does not hold its trials RUNNING for ever."""
     if not is_database_url(url):
         path = Path(url) if url is not None else Path(run_dir) / JOURNAL_FILE
         path.parent.mkdir(parents=True, exist_ok=True)
         lock = JournalFileSymlinkLock(str(path), grace_period=_LOCK_GRACE_S)
         return JournalStorage(JournalFileBackend(str(path), lock_obj=lock))
     assert url is not None
-    return _rdb_storage(url)
+    return _rdb_storage(url, heartbeat_s, 4 * heartbeat_s if grace_s is None else grace_s)
 
 
 def claim_journal(url: str | None, run_dir: Path) -> IO[str] | None:
@@ -67,13 +74,27 @@ def claim_journal(url: str | None, run_dir: Path) -> IO[str] | None:
     return handle
 
 
-def _rdb_storage(url: str, attempts: int = 5) -> RDBStorage:
+def _rdb_storage(url: str, heartbeat_s: int, grace_s: int, attempts: int = 5) -> RDBStorage:
     # Workers that start together may race to create the schema; the loser retries.
     import sqlalchemy.exc
 
+    # Optuna 4.9 renamed the retry callback and its argument; take whichever this one has.
+    new_names = hasattr(optuna.storages, "RetryHeartbeatStaleTrialCallback")
+    with warnings.catch_warnings():  # the heartbeat and the retry are "experimental" in Optuna
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        if new_names:
+            retry = {"heartbeat_stale_trial_callback":
+                     optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=_MAX_RETRY)}
+        else:
+            retry = {"failed_trial_callback":
+                     optuna.storages.RetryFailedTrialCallback(max_retry=_MAX_RETRY)}
     for attempt in range(attempts):
         try:
-            return RDBStorage(url, engine_kwargs={"pool_pre_ping": True})
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+                return RDBStorage(url, engine_kwargs={"pool_pre_ping": True},
+                                  heartbeat_interval=heartbeat_s, grace_period=grace_s,
+                                  **retry)
         except (sqlalchemy.exc.IntegrityError, sqlalchemy.exc.ProgrammingError):
             if attempt == attempts - 1:
                 raise

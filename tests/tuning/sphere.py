@@ -102,7 +102,20 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--seed", type=int)
     parser.add_argument("--out")
     parser.add_argument("--barrier", help="write DIR/ready-<pid>, then wait for DIR/go")
+    parser.add_argument("--create-delay", type=float, default=0.0,
+                        help="sleep this long [s] before each trial is created, so that a test "
+                             "can kill the run while it makes a generation")
     args = parser.parse_args(argv)
+    if args.create_delay:
+        import optuna
+
+        add_trial = optuna.Study.add_trial
+
+        def slow_add_trial(self: optuna.Study, trial: object) -> None:
+            time.sleep(args.create_delay)
+            add_trial(self, trial)
+
+        optuna.Study.add_trial = slow_add_trial  # type: ignore[method-assign]
     if args.barrier:
         import os
         from pathlib import Path

@@ -103,3 +103,58 @@ def test_ctrl_c_finishes_the_generation_and_exports(tmp_path: Path, subprocess_e
     metrics = json.loads((run_dir / "metrics.json").read_text())
     assert metrics["interrupted"] and metrics["n_complete"] == len(trials)
     assert (run_dir / "controller.json").is_file()
+
+
+def _run_to_the_end(config: Path, env: dict[str, str], run_dir: Path) -> None:
+    proc = _start(config, env, delay=0.0)
+    assert proc.wait(timeout=120) == 0, proc.stderr.read().decode()
+
+
+def test_a_run_killed_anywhere_resumes_to_the_uninterrupted_controller(
+        tmp_path: Path, subprocess_env) -> None:
+    generations = 10
+    reference = tmp_path / "reference"
+    reference.mkdir()
+    config, ref_dir = _config(reference, generations)
+    _run_to_the_end(config, subprocess_env, ref_dir)
+    killed = tmp_path / "killed"
+    killed.mkdir()
+    config, run_dir = _config(killed, generations)
+    rng = np.random.default_rng(1)
+    landed = {"creating": 0, "evaluating": 0}
+    for _ in range(14):
+        if landed["creating"] and landed["evaluating"] and sum(landed.values()) >= 4:
+            break
+        done = sum(t.state == TrialState.COMPLETE for t in _trials(run_dir))
+        if done >= 1 + (generations - 2) * 5:
+            break  # leave the last generations to the final run
+        proc = subprocess.Popen([sys.executable, str(SPHERE), str(config), "--delay", "0.08",
+                                 "--create-delay", "0.03"], env=subprocess_env,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        _wait_for(run_dir, done + 1, proc)
+        time.sleep(float(rng.uniform(0.0, 0.25)))  # making a generation or evaluating it
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+        assert proc.returncode == -signal.SIGKILL
+        trials = _trials(run_dir)
+        last = max(t.user_attrs.get("generation", 0) for t in trials)
+        slots = [t for t in trials if t.user_attrs.get("generation", last) == last]
+        if len(slots) < 5 or any(set(t.params) != {"c0", "c1", "c2", "c3"} for t in slots):
+            landed["creating"] += 1
+        elif any(t.state == TrialState.RUNNING for t in slots):
+            landed["evaluating"] += 1
+    assert landed["creating"] and landed["evaluating"], landed
+    _run_to_the_end(config, subprocess_env, run_dir)
+    assert (run_dir / "controller.json").read_bytes() == (ref_dir / "controller.json").read_bytes()
+    ours, theirs = (json.loads((d / "metrics.json").read_text()) for d in (run_dir, ref_dir))
+    for split in ("validation", "test"):
+        assert ours[split] == theirs[split]
+    assert ours["selected"] == theirs["selected"]
+    assert json.loads((run_dir / "run.json").read_text())["resumed"] is True
+    assert json.loads((ref_dir / "run.json").read_text())["resumed"] is False
+    by_slot = {}
+    for t in _trials(ref_dir):
+        by_slot[(t.user_attrs["generation"], t.user_attrs.get("index", 0))] = (t.params, t.value)
+    resumed = {(t.user_attrs["generation"], t.user_attrs.get("index", 0)): (t.params, t.value)
+               for t in _trials(run_dir) if t.state == TrialState.COMPLETE}
+    assert resumed == by_slot

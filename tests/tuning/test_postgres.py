@@ -15,6 +15,7 @@ import json
 import os
 import pwd
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -197,3 +198,55 @@ def test_a_wrong_password_writes_nothing_and_says_so_in_one_line(
     assert "Wr0ng-pw_0815" not in proc.stderr + proc.stdout
     assert not (out / "config.yaml").exists()
     assert _outputs_containing(tmp_path, "Wr0ng-pw_0815") == []
+
+
+def test_a_killed_workers_trials_are_failed_and_retried_by_the_other(
+        tmp_path: Path, postgres_url: str, subprocess_env) -> None:
+    config = tmp_path / "c.yaml"
+    config.write_text(yaml.safe_dump(base_data(
+        tmp_path, search={"generations": 8, "population": 4},
+        storage={"heartbeat_s": 1, "grace_s": 3})))
+    budget = 1 + 8 * 4
+
+    def worker(seed: int, delay: float) -> subprocess.Popen:
+        return subprocess.Popen([sys.executable, str(SPHERE), str(config), "--delay", str(delay),
+                                 "--storage", postgres_url, "--study", "heartbeat",
+                                 "--seed", str(seed), "--out", str(tmp_path / f"w{seed}")],
+                                env=subprocess_env, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.PIPE)
+
+    def trials() -> list[optuna.trial.FrozenTrial]:
+        try:
+            return optuna.load_study(study_name="heartbeat", storage=postgres_url).trials
+        except KeyError:
+            return []
+
+    def wait_until(condition, proc: subprocess.Popen) -> None:
+        end = time.monotonic() + 120
+        while not condition():
+            assert time.monotonic() < end and proc.poll() is None, proc.stderr.read().decode()
+            time.sleep(0.1)
+
+    survivor = worker(2, delay=1.0)
+    wait_until(lambda: any(t.state == TrialState.COMPLETE for t in trials()), survivor)
+    doomed = worker(1, delay=60.0)  # evaluates its first batch for a minute: killed during it
+    wait_until(lambda: any(t.state == TrialState.RUNNING and
+                           t.user_attrs.get("worker", "").endswith(f":{doomed.pid}")
+                           for t in trials()), doomed)
+    time.sleep(1.5)  # a heartbeat or two recorded
+    doomed.send_signal(signal.SIGKILL)
+    doomed.wait(timeout=10)
+    assert survivor.poll() is None, "the survivor ended before the kill; the test proves nothing"
+    assert survivor.wait(timeout=240) == 0, survivor.stderr.read().decode()
+    final = trials()
+    assert not [t.number for t in final if t.state == TrialState.RUNNING]
+    failed = [t for t in final if t.state == TrialState.FAIL]
+    assert failed, "the killed worker's trial was never failed"
+    retries = {t.system_attrs.get("failed_trial"): t for t in final
+               if t.system_attrs.get("failed_trial") is not None}
+    for t in failed:  # each re-queued with its params and slot, and evaluated by the survivor
+        retry = retries[t.number]
+        assert retry.state == TrialState.COMPLETE and retry.params == t.params
+        assert retry.user_attrs["generation_seed"] == t.user_attrs["generation_seed"]
+        assert retry.user_attrs["worker"] != t.user_attrs["worker"]
+    assert sum(t.state == TrialState.COMPLETE for t in final) >= budget

@@ -9,7 +9,7 @@ from optuna.trial import TrialState
 from sphere import CENTRE, sphere_objective
 
 from tuning.storage import open_storage
-from tuning.study import StopFlag, run_search
+from tuning.study import StopFlag, _new_chain, run_search
 
 
 def _complete(study: optuna.Study) -> list[optuna.trial.FrozenTrial]:
@@ -26,10 +26,10 @@ def test_cmaes_improves_on_the_warm_start_and_fills_the_budget(make_config) -> N
     assert trials[0].params == {f"c{i}": 0.5 for i in range(4)}
     best = min(t.value for t in trials)
     assert best < trials[0].value - 0.05
-    # every later generation is one population, all sampled by CMA-ES (system attr present)
+    # every later generation is one population, its slots numbered in order
     generations = Counter(t.user_attrs["generation"] for t in trials)
     assert generations[0] == 1 and all(generations[g] == 6 for g in range(1, 7))
-    assert {t.system_attrs.get("cma:generation") for t in trials[1:]} == set(range(6))
+    assert [t.user_attrs["index"] for t in trials[1:]] == list(range(6)) * 6
     x_best = min(trials, key=lambda t: t.value).params
     assert abs(x_best["c0"] - CENTRE[0]) < abs(0.5 - CENTRE[0])
 
@@ -95,11 +95,12 @@ def test_same_seed_same_study_with_one_and_two_processes(make_config) -> None:
 def test_separable_cma_when_the_dimension_is_large(make_config) -> None:
     config = make_config(search={"generations": 1, "population": 4,
                                  "sampler": {"type": "cmaes", "separable_above_dim": 3}})
-    outcome = run_search(config, sphere_objective(config, dim=4), None)
-    assert any("sepcma:generation" in t.system_attrs for t in outcome.study.trials)
+    assert _new_chain(config, sphere_objective(config, dim=4), 0).separable
+    assert not _new_chain(config, sphere_objective(config, dim=3), 0).separable
     config = make_config(search={"generations": 1, "population": 4, "sampler": "sep-cmaes"})
+    assert _new_chain(config, sphere_objective(config, dim=3), 0).separable
     outcome = run_search(config, sphere_objective(config, dim=4), None)
-    assert any("sepcma:generation" in t.system_attrs for t in outcome.study.trials)
+    assert outcome.n_complete == config.search.budget
 
 
 def test_tpe_runs_batches(make_config) -> None:
@@ -157,9 +158,9 @@ def test_resume_continues_the_cma_generations(make_config, tmp_path) -> None:
     trials = second.study.trials
     assert len(trials) == config.search.budget
     assert {t.number: t.value for t in trials if t.number in before} == before
-    # generation numbers continue where the first run stopped, CMA-ES's own counter too
+    # generation numbers continue where the first run stopped
     assert [t.user_attrs["generation"] for t in trials[13:]] == [3] * 6 + [4] * 6
-    assert {t.system_attrs["cma:generation"] for t in trials[13:]} == {2, 3}
+    assert second.resumed and not first.resumed
     third = run_search(config, objective, open_storage(None, config.run_dir))
     assert third.n_evaluated == 0 and len(third.study.trials) == config.search.budget
 
