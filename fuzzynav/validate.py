@@ -12,13 +12,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import reprlib
 import types
 import typing
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, Literal, Union
 
-__all__ = ["Named", "ValidationError", "VariantRegistry", "from_data", "spec", "to_data"]
+__all__ = ["Named", "ValidationError", "VariantRegistry", "from_data", "short_repr", "spec",
+           "to_data"]
 
 
 class ValidationError(ValueError):
@@ -235,7 +237,7 @@ def _convert_type(value: Any, hint: Any, path: str) -> Any:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ValidationError(f"{path} must be a number, got {_show(value)}")
         if not math.isfinite(value):
-            raise ValidationError(f"{path} must be finite, got {value}")
+            raise ValidationError(f"{path} must be finite, got {short_repr(value)}")
         return float(value)
     if hint is str:
         if not isinstance(value, str):
@@ -255,7 +257,7 @@ def _check_bounds(value: Any, metadata: Mapping[str, Any], path: str) -> None:
     for key, symbol, ok in checks:
         bound = metadata.get(key)
         if bound is not None and not ok(value, bound):
-            raise ValidationError(f"{path} must be {symbol} {bound}, got {value}")
+            raise ValidationError(f"{path} must be {symbol} {bound}, got {short_repr(value)}")
 
 
 def _prefix_message(path: str, message: str, field_names: tuple[str, ...]) -> str:
@@ -275,5 +277,17 @@ def _join(path: str, name: str) -> str:
     return f"{path}.{name}" if path else name
 
 
+_REPR = reprlib.Repr()  # keyword arguments need Python 3.12
+_REPR.maxlevel, _REPR.maxlist, _REPR.maxtuple, _REPR.maxdict, _REPR.maxset = 3, 6, 6, 6, 6
+_REPR.maxstring, _REPR.maxlong, _REPR.maxother = 80, 40, 80
+
+
+def short_repr(value: Any) -> str:
+    """``repr(value)`` cut to about 100 characters, however large or deep the value: what an
+    error message may echo of an input."""
+    text = _REPR.repr(value)
+    return text if len(text) <= 100 else text[:96] + " ..."
+
+
 def _show(value: Any) -> str:
-    return f"{value!r} ({type(value).__name__})" if value is not None else "null"
+    return f"{short_repr(value)} ({type(value).__name__})" if value is not None else "null"

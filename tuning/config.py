@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,7 +25,15 @@ import yaml
 from fuzzynav.params import SearchRanges
 from fuzzynav.robot import LidarParams, RobotParams
 from fuzzynav.sim.perception import PerceptionParams
-from tuning._validate import ConfigError, Named, VariantRegistry, from_data, spec, to_data
+from tuning._validate import (
+    ConfigError,
+    Named,
+    VariantRegistry,
+    from_data,
+    short_repr,
+    spec,
+    to_data,
+)
 from tuning.redact import redact_url
 
 __all__ = [
@@ -48,6 +57,7 @@ __all__ = [
     "get_generator_params",
     "get_sampler_config",
     "load_config",
+    "read_yaml",
     "register_generator_params",
     "register_sampler_config",
 ]
@@ -163,7 +173,7 @@ OBJECTIVE_NAMES = ("cost", "path_ratio", "collision", "timeout", "smoothness", "
 class SplitConfig:
     """One set of scenarios: how many, and the seed they are drawn from."""
 
-    count: int = spec(16, ge=1)  # S, scenarios per evaluation
+    count: int = spec(16, ge=1, le=100_000)  # S, scenarios per evaluation
     seed: int = spec(0, ge=0)  # root seed of this split's scenarios
     resample: bool = False  # draw fresh scenarios every generation (train split only)
 
@@ -248,11 +258,11 @@ class SearchConfig:
     """The optimiser: which sampler, how long, how wide."""
 
     sampler: Any = spec(default_factory=CmaesSampler, variants=_SAMPLERS)  # `type:` cmaes, ...
-    generations: int = spec(20, ge=1)  # populations evaluated after the warm start
-    population: int = spec(16, ge=4)  # P, candidates evaluated together in one batch
+    generations: int = spec(20, ge=1, le=100_000)  # populations evaluated after the warm start
+    population: int = spec(16, ge=4, le=10_000)  # P, candidates evaluated together in one batch
     seed: int = spec(0, ge=0)  # this worker's seed (sampler and training scenarios)
     objectives: tuple[str, ...] = ("cost",)  # minimised; several only with nsga2 (or tpe)
-    n_validate: int = spec(5, ge=0)  # best trials by training cost re-run on validation
+    n_validate: int = spec(5, ge=0, le=1000)  # best trials by training cost re-run on validation
     # Also re-run on validation: the recombined mean of the last N generations for each N here
     # (single objective; tuning/export.py). () for none.
     mean_windows: tuple[int, ...] = ()
@@ -322,7 +332,32 @@ class SimulationConfig:
     perception: PerceptionParams = PerceptionParams()  # scan -> obstacle tracks
 
 
-_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$")
+MAX_BEAMS = 20_000  # lidar.n_beams; scanners give a few thousand returns a turn
+MAX_SLOTS = 256  # simulation.perception.n_slots, obstacle tracks per robot
+# Bytes per simulated episode, a rough lower estimate of the rollout's arrays: per beam (ranges,
+# angles, hit points, noise, masks), per track slot, and a fixed part (pose, encoders, metrics).
+_BYTES_PER_BEAM, _BYTES_PER_SLOT, _BYTES_PER_EPISODE = 64, 192, 2048
+
+
+def batch_memory_bytes(config: TuneConfig) -> int:
+    """A rough lower estimate [bytes] of the largest batch one process simulates: the most
+    candidates evaluated together (a generation, or the validation candidates) times the most
+    scenarios of a split, shared out over ``n_jobs`` processes."""
+    search, splits = config.search, config.scenarios
+    candidates = max(search.population, search.n_validate + len(search.mean_windows) + 2)
+    scenarios = max(splits.train.count, splits.validation.count, splits.test.count)
+    episodes = candidates * -(-scenarios // config.n_jobs)
+    per = (_BYTES_PER_BEAM * config.lidar.n_beams
+           + _BYTES_PER_SLOT * config.simulation.perception.n_slots + _BYTES_PER_EPISODE)
+    return episodes * per
+
+
+def _physical_memory_bytes() -> int | None:
+    try:
+        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
 
 
 @dataclass(frozen=True)
@@ -338,12 +373,14 @@ class TuneConfig:
     search: SearchConfig = SearchConfig()  # sampler, budget and seed
     storage: StorageConfig = StorageConfig()  # journal file or database
     simulation: SimulationConfig = SimulationConfig()  # episode length, noise, perception
-    n_jobs: int = spec(1, ge=1)  # processes that share each generation's batch
-    results_dir: str = "results"  # parent of the run directory
+    n_jobs: int = spec(1, ge=1, le=1024)  # processes that share each generation's batch
+    # parent of the run directory; runs/ is git-ignored, results/ holds the shipped reference
+    results_dir: str = "runs"
 
     def __post_init__(self) -> None:
         if not _NAME.match(self.name):
-            raise ValueError(f"name must be letters, digits, '_', '-' or '.', got {self.name!r}")
+            raise ValueError(f"name must be letters, digits, '_', '-' or '.' (at most 100), "
+                             f"got {_short(self.name)}")
         for i, generator in enumerate(self.scenarios.generators):
             # a generator lays its scenarios out (start clear of obstacles, room to pass) for
             # a robot: the one that drives them
@@ -353,6 +390,17 @@ class TuneConfig:
                     f"scenarios.generators[{i}].robot_radius_m is {radius} but robot.radius_m "
                     f"is {self.robot.radius_m}: scenarios must be laid out for the robot that "
                     "drives them (give the generator the robot's radius)")
+        if self.lidar.n_beams > MAX_BEAMS:
+            raise ValueError(f"lidar.n_beams must be <= {MAX_BEAMS}, got {self.lidar.n_beams}")
+        slots = self.simulation.perception.n_slots
+        if slots > MAX_SLOTS:
+            raise ValueError(f"simulation.perception.n_slots must be <= {MAX_SLOTS}, got {slots}")
+        need, have = batch_memory_bytes(self), _physical_memory_bytes()
+        if have is not None and need > have:
+            raise ValueError(
+                f"the largest batch needs about {need / 2**30:.1f} GiB per process, more than "
+                f"this machine's {have / 2**30:.1f} GiB: lower search.population, "
+                "scenarios.*.count or lidar.n_beams, or raise n_jobs")
 
     @property
     def run_dir(self) -> Path:
@@ -367,6 +415,11 @@ class TuneConfig:
         """The overrides that put this config's run in the folder ``out`` (``--out DIR``); the
         study keeps this config's name."""
         out = Path(out)
+        if not out.name or out.name in (".", ".."):
+            out = out.resolve()
+        if not _NAME.match(out.name):
+            raise ConfigError(f"--out {_short(str(out))}: the folder's name must be letters, "
+                              "digits, '_', '-' or '.' (it names the run)")
         return {"results_dir": str(out.parent), "name": out.name, "storage.study": self.study_name}
 
 
@@ -411,8 +464,7 @@ def load_config(path: str | Path, overrides: dict[str, Any] | None = None) -> Tu
     Overrides are applied to the data before validation, so they are checked like the file.
     """
     path = Path(path)
-    with path.open(encoding="utf-8") as f:
-        data = yaml.safe_load(f)
+    data = read_yaml(path)
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: the config must be a mapping at the top level")
     for dotted, value in (overrides or {}).items():
@@ -428,11 +480,99 @@ def config_record(config: TuneConfig) -> dict[str, Any]:
     return data
 
 
+# --- reading YAML -----------------------------------------------------------------------------
+
+# A document may use anchors and aliases, but not to grow past this many nodes once every alias
+# is expanded ("billion laughs": nine nested aliases of ten make 10^9 list items from 1 kB).
+MAX_YAML_NODES = 100_000
+MAX_MESSAGE_CHARS = 400  # an error message echoes at most this much of a value
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses duplicate keys and documents that expand too far."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            key = self.construct_object(key_node, deep=True)
+            try:
+                duplicate = key in seen
+            except TypeError:  # an unhashable key; the base class says so
+                break
+            if duplicate:
+                raise yaml.constructor.ConstructorError(
+                    "while reading a mapping", node.start_mark,
+                    f"found the key {_short(key)} twice", key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+def _expanded_size(node: yaml.Node, memo: dict[int, int]) -> int:
+    """Nodes in ``node`` once every alias is expanded (shared nodes counted per use)."""
+    known = memo.get(id(node))
+    if known is not None:
+        return known
+    memo[id(node)] = MAX_YAML_NODES + 1  # a recursive alias expands without end
+    if isinstance(node, yaml.SequenceNode):
+        size = 1 + sum(_expanded_size(child, memo) for child in node.value)
+    elif isinstance(node, yaml.MappingNode):
+        size = 1 + sum(_expanded_size(k, memo) + _expanded_size(v, memo) for k, v in node.value)
+    else:
+        size = 1
+    memo[id(node)] = size = min(size, MAX_YAML_NODES + 1)
+    return size
+
+
+def read_yaml(path: str | Path) -> Any:
+    """The YAML document in ``path``, read safely; errors are :class:`ConfigError` as
+    ``file:line: message`` (bad syntax, not UTF-8, a duplicate key, too large an expansion)."""
+    path = Path(path)
+    raw = path.read_bytes()
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        line = raw[: err.start].count(b"\n") + 1
+        raise ConfigError(f"{path}:{line}: not UTF-8 text (byte 0x{raw[err.start]:02x})") from None
+    loader = _StrictLoader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        if _expanded_size(node, {}) > MAX_YAML_NODES:
+            raise ConfigError(f"{path}:{node.start_mark.line + 1}: the document expands to more "
+                              f"than {MAX_YAML_NODES} values through its aliases (&/*)")
+        return loader.construct_document(node)
+    except yaml.YAMLError as err:
+        raise ConfigError(_yaml_message(path, err)) from None
+    except RecursionError:
+        raise ConfigError(f"{path}: the document is nested too deeply") from None
+    finally:
+        loader.dispose()
+
+
+def _yaml_message(path: Path, err: yaml.YAMLError) -> str:
+    mark = getattr(err, "problem_mark", None) or getattr(err, "context_mark", None)
+    line = f"{mark.line + 1}:" if mark is not None else ""
+    problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+    context = getattr(err, "context", None)
+    text = f"{problem} ({context})" if context and context not in problem else problem
+    return f"{path}:{line} {text[:200]}"
+
+
+def _short(value: Any) -> str:
+    return short_repr(value)
+
+
 def dump_config(config: TuneConfig, path: str | Path | None = None) -> str:
     """The resolved config as YAML (:func:`config_record`); written to ``path`` if given."""
     text = yaml.safe_dump(config_record(config), sort_keys=False, default_flow_style=False)
-    if path is not None:
-        Path(path).write_text(text, encoding="utf-8")
+    if path is not None:  # through a temporary file: a kill leaves the old file or the new
+        path = Path(path)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, path)
     return text
 
 

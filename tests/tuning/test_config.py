@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+import re
+import time
 from pathlib import Path
 
 import pytest
@@ -130,7 +132,7 @@ def test_controller_start_path_is_relative_to_the_config(tmp_path: Path) -> None
 def test_yaml_is_read_safely(tmp_path: Path) -> None:
     path = tmp_path / "c.yaml"
     path.write_text("!!python/object/apply:os.system ['true']\n")
-    with pytest.raises(yaml.YAMLError):
+    with pytest.raises(ConfigError, match=r"c\.yaml:1: could not determine a constructor"):
         load_config(path)
 
 
@@ -199,3 +201,128 @@ def test_a_generator_laid_out_for_another_robot_is_refused() -> None:
         {"type": "paper_a", "robot_radius_m": 0.25},
         {"type": "warehouse", "robot_radius_m": 0.25}]}}
     assert config_from_data(both).robot.radius_m == 0.25
+
+
+# --- reading YAML: file:line errors, no aliases bomb, no duplicate keys, bounds -------------
+
+
+def _write(tmp_path: Path, text: str | bytes) -> Path:
+    path = tmp_path / "c.yaml"
+    if isinstance(text, bytes):
+        path.write_bytes(text)
+    else:
+        path.write_text(text, encoding="utf-8")
+    return path
+
+
+@pytest.mark.parametrize(("text", "where", "what"), [
+    ("name: x\nscenarios: [a,\n  b: c\n", ":4:", "expected ',' or ']'"),
+    ("name: x\n  bad: indent\n", ":2:", "mapping values are not allowed"),
+    ("name: x\nname: y\n", ":2:", "found the key 'name' twice"),
+    ("search:\n  seed: 1\n  seed: 2\n", ":3:", "found the key 'seed' twice"),
+    (b"name: x\n# caf\xe9\n", ":2:", "not UTF-8 text (byte 0xe9)"),
+])
+def test_yaml_errors_are_one_line_with_file_and_line(tmp_path: Path, text, where: str,
+                                                     what: str) -> None:
+    path = _write(tmp_path, text)
+    with pytest.raises(ConfigError) as err:
+        load_config(path)
+    message = str(err.value)
+    assert message.startswith(f"{path}{where}") and what in message
+    assert "\n" not in message
+
+
+def test_a_billion_laughs_is_refused_at_once(tmp_path: Path) -> None:
+    lines = ['a0: &a0 ["lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol"]']
+    for i in range(1, 10):
+        lines.append(f"a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 10) + "]")
+    lines.append("name: *a9")
+    path = _write(tmp_path, "\n".join(lines) + "\n")
+    start = time.monotonic()
+    with pytest.raises(ConfigError, match="expands to more than 100000 values"):
+        load_config(path)
+    assert time.monotonic() - start < 5
+
+
+def test_echoed_values_are_bounded(tmp_path: Path) -> None:
+    data = base_data(tmp_path)
+    data["name"] = [["x" * 1000] * 1000] * 50  # 50k strings, no aliases needed
+    start = time.monotonic()
+    with pytest.raises(ConfigError) as err:
+        config_from_data(data)
+    assert len(str(err.value)) < 300 and time.monotonic() - start < 5
+    with pytest.raises(ConfigError) as err:
+        config_from_data(base_data(tmp_path, search={"population": 10**400}))
+    assert "search.population must be <= 10000" in str(err.value) and len(str(err.value)) < 200
+
+
+def test_anchors_and_merge_keys_still_work(tmp_path: Path) -> None:
+    data = base_data(tmp_path)
+    text = yaml.safe_dump(data).replace("scenarios:", "split: &split {count: 4, seed: 1}\n"
+                                        "scenarios:", 1)
+    data_back = yaml.safe_load(text)
+    assert data_back["split"] == {"count": 4, "seed": 1}
+    path = _write(tmp_path, "defaults: &d {count: 6, seed: 2}\n" + yaml.safe_dump(
+        base_data(tmp_path)).replace("  validation:\n    count: 6\n    seed: 2\n",
+                                      "  validation: {<<: *d}\n"))
+    with pytest.raises(ConfigError, match="defaults is not a known field"):
+        load_config(path)  # the anchor and the merge parsed; the unknown key is the config's
+
+
+@pytest.mark.parametrize(("sections", "message"), [
+    ({"search": {"population": 1_000_000_000}}, "search.population must be <= 10000"),
+    ({"search": {"generations": 10**9}}, "search.generations must be <= 100000"),
+    ({"scenarios": {"generators": [{"type": "dummy"}], "train": {"count": 10**12, "seed": 1},
+                    "validation": {"count": 6, "seed": 2}, "test": {"count": 8, "seed": 3}}},
+     "scenarios.train.count must be <= 100000"),
+    ({"lidar": {"n_beams": 100_000_000}}, "lidar.n_beams must be <= 20000"),
+    ({"simulation": {"perception": {"n_slots": 10**9}}},
+     "simulation.perception.n_slots must be <= 256"),
+    ({"robot": {"ticks_per_rev": 1600.7}}, "robot.ticks_per_rev must be an integer"),
+    ({"n_jobs": 10**6}, "n_jobs must be <= 1024"),
+])
+def test_sizes_have_upper_bounds_that_the_message_names(tmp_path: Path, sections: dict,
+                                                        message: str) -> None:
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        config_from_data(base_data(tmp_path, **sections))
+
+
+def test_a_batch_too_large_for_the_machine_is_refused_up_front(tmp_path: Path) -> None:
+    data = base_data(tmp_path, search={"population": 10_000},
+                     scenarios={"generators": [{"type": "dummy"}],
+                                "train": {"count": 100_000, "seed": 1},
+                                "validation": {"count": 6, "seed": 2},
+                                "test": {"count": 8, "seed": 3}},
+                     lidar={"n_beams": 20_000})
+    with pytest.raises(ConfigError, match=r"the largest batch needs about \d+\.\d GiB per "
+                                          r"process, more than this machine's"):
+        config_from_data(data)
+
+
+def test_out_dot_names_the_run_after_the_folder(tmp_path: Path, monkeypatch) -> None:
+    base = config_from_data(base_data(tmp_path))
+    monkeypatch.chdir(tmp_path)
+    overrides = base.out_overrides(".")
+    assert overrides["name"] == tmp_path.name and overrides["results_dir"] == str(tmp_path.parent)
+    bad = tmp_path / "has space"
+    bad.mkdir()
+    monkeypatch.chdir(bad)
+    with pytest.raises(ConfigError, match="--out .*has space.*the folder's name must be"):
+        base.out_overrides(".")
+
+
+def test_runs_go_to_an_ignored_folder_and_results_stays_the_reference() -> None:
+    import subprocess
+
+    root = Path(__file__).parents[2]
+    config = load_config(root / "configs" / "warehouse.yaml")
+    assert config.run_dir == Path("runs") / "warehouse"
+    if not (root / ".git").exists():
+        pytest.skip("not a git checkout")
+    for name in ("controller.json", "journal.log"):
+        ignored = subprocess.run(["git", "-C", str(root), "check-ignore", "-q",
+                                  f"runs/warehouse/{name}"])
+        assert ignored.returncode == 0, name
+    tracked = subprocess.run(["git", "-C", str(root), "ls-files", "runs"], capture_output=True,
+                             text=True, check=True).stdout
+    assert tracked == ""
