@@ -1,7 +1,7 @@
 # Tune the navigator for warehouses and their neighbours: fixed and procedural rack layouts,
 # halls, corridors and clutter, with people, forklifts and boxes; one family held out.
-#   fuzzynav tune configs/warehouse.yaml            # resumes if results/warehouse/ has a study
-#   fuzzynav tune configs/warehouse.yaml --storage postgresql://user@host/db --seed 2  # a worker
+#   fuzzynav tune configs/warehouse.yaml            # writes runs/warehouse/; resumes its study
+#   fuzzynav tune configs/warehouse.yaml --storage postgresql://user:pw@host/db --seed 2  # a worker
 # Every field and its default is documented in tuning/config.py; unknown keys are errors.
 name: warehouse
 scenarios:

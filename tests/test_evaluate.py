@@ -218,3 +218,24 @@ def test_a_controller_file_runs_under_its_own_robot(setup, tmp_path: Path) -> No
                               progress=False)
     _, trajectory = run.shown["own_robot"]
     assert trajectory.perceived[0].valid.shape[1] == 5  # its own perception's slots
+
+
+def test_evaluate_writes_files_only_where_told(setup, tmp_path: Path, capsys) -> None:
+    config, _ = setup
+    before = sorted(p for p in tmp_path.rglob("*"))
+    code = main(["evaluate", "--baseline", "straight", "--config", str(config), "--episodes", "2",
+                 "--no-progress"])
+    assert code == 0 and "straight" in capsys.readouterr().out
+    assert sorted(p for p in tmp_path.rglob("*")) == before  # no run dir, no evaluation/
+
+
+def test_evaluate_prints_progress_lines_off_a_terminal(setup, capsys, monkeypatch) -> None:
+    config, _ = setup
+    monkeypatch.setenv("FUZZYNAV_PROGRESS_S", "0")
+    assert main(["evaluate", "--baseline", "straight", "--baseline", "paper", "--config",
+                 str(config), "--episodes", "2", "--json"]) == 0
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[0] == "evaluate: 0/4 episodes (0%), elapsed 0s"
+    assert any(line.startswith("evaluate: 2/4 episodes (50%), controller straight")
+               for line in lines)
+    assert lines[-1].startswith("evaluate: 4/4 episodes (100%)")

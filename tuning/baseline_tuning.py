@@ -138,8 +138,8 @@ def tune_baseline(config: TuneConfig, name: str = "dwa", progress: bool | None =
     """Run (or resume) the baseline's search, select on validation, write ``<name>.json``."""
     import optuna
     from optuna.trial import TrialState
-    from tqdm import tqdm
 
+    from fuzzynav.progress import Progress, phase
     from tuning.export import validation_candidates
     from tuning.storage import claim_journal, open_storage
     from tuning.study import run_search
@@ -151,11 +151,16 @@ def tune_baseline(config: TuneConfig, name: str = "dwa", progress: bool | None =
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     storage = open_storage(tuned.storage.url, run_dir)
     claim = claim_journal(tuned.storage.url, run_dir)
-    bar = tqdm(total=config.search.budget, desc=f"{config.name} {name}", unit="trial",
-               disable=None if progress is None else not progress, dynamic_ncols=True)
+    bar = Progress(config.search.budget, f"{config.name} {name}", "trials", enabled=progress)
+
+    def update(study: optuna.Study, n_complete: int) -> None:
+        values = [t.values[0] for t in study.get_trials(deepcopy=False,
+                                                         states=(TrialState.COMPLETE,))]
+        bar.update(n_complete, best=min(values) if values else None)
+
     try:
         outcome = run_search(tuned, objective, storage, sole_writer=claim is not None,
-                             on_generation=lambda study, n: bar.update(n - bar.n))
+                             on_generation=update)
     finally:
         bar.close()
         if claim is not None:
@@ -165,7 +170,9 @@ def tune_baseline(config: TuneConfig, name: str = "dwa", progress: bool | None =
         raise RuntimeError("no trial completed")
     candidates = validation_candidates(config.search, trials, tuple(objective.names))
     X = np.vstack([*(c.x for c in candidates), objective.x0])
-    validation = objective.evaluate(X, config.scenarios.validation.seed, "validation")
+    with phase(f"{name} validation: {len(X)} weight sets x {config.scenarios.validation.count} "
+               "scenarios", enabled=progress is not False):
+        validation = objective.evaluate(X, config.scenarios.validation.seed, "validation")
     values = np.asarray(validation.values, dtype=float).reshape(len(X), -1)[:, 0]
     values = np.where(np.isnan(values), np.inf, values)
     best = int(np.argmin(values))
@@ -188,9 +195,11 @@ def tune_baseline(config: TuneConfig, name: str = "dwa", progress: bool | None =
     path = run_dir / f"{name}.json"
     get_baseline(name).save_weights(path, get_baseline(name).codec().decode(X[best]), provenance)
     pair = np.vstack([X[best], objective.x0])  # (2, D): tuned, defaults
+    with phase(f"{name} test: 2 weight sets x {config.scenarios.test.count} scenarios",
+               enabled=progress is not False):
+        test = objective.evaluate(pair, config.scenarios.test.seed, "test")
     rows = {"validation": _split_rows(validation, [best, len(X) - 1]),
-            "test": _split_rows(objective.evaluate(pair, config.scenarios.test.seed, "test"),
-                                [0, 1])}
+            "test": _split_rows(test, [0, 1])}
     _write_report(run_dir / f"{name}-report.md", config, name, provenance, rows)
     return path
 
@@ -265,7 +274,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("baseline", choices=TUNABLE, help="the baseline whose weights to tune")
     parser.add_argument("config", help="YAML config, e.g. configs/warehouse.yaml")
     parser.add_argument("--out", metavar="DIR",
-                        help="results directory (default: results/<name>); writes <baseline>.json")
+                        help="run directory (default: runs/<name>); writes <baseline>.json")
     parser.add_argument("--n-jobs", type=int, metavar="N",
                         help="processes per generation (default: the config's n_jobs)")
     parser.add_argument("--generations", type=int, metavar="N",

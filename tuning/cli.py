@@ -7,21 +7,25 @@ import sys
 
 HELP = "Tune a controller with the config's sampler; rerun to resume."
 
+EXIT_INTERRUPTED = 130  # stopped by Ctrl-C (SIGINT), after exporting what it had
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("config", help="YAML config, e.g. configs/warehouse.yaml")
     parser.add_argument("--storage", metavar="URL",
                         help="journal file path or postgresql://user:password@host/db to share a "
-                             "study between workers (default: results/<name>/journal.log); "
-                             "the password is never written to the outputs")
+                             "study between workers (default: <run dir>/journal.log); the "
+                             "password is never written to the outputs")
     parser.add_argument("--study", metavar="NAME",
                         help="study name; workers with the same storage and name cooperate")
     parser.add_argument("--seed", type=int, help="this worker's seed (default: search.seed)")
     parser.add_argument("--n-jobs", type=int, metavar="N",
                         help="processes per generation (default: the config's n_jobs)")
     parser.add_argument("--out", metavar="DIR",
-                        help="results directory for this run (default: results/<name>)")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+                        help="run directory (default: runs/<name>, which git ignores; "
+                             "results/ holds the shipped reference)")
+    parser.add_argument("--no-progress", action="store_true",
+                        help="no progress (default: a bar on a terminal, plain lines off it)")
     parser.add_argument("--benchmark", action="store_true",
                         help="only time one generation with 1 and 2 processes, then exit")
 
@@ -29,8 +33,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from tuning import objective as objective_module
     from tuning.config import ConfigError, load_config
-    from tuning.run import run_tuning
+    from tuning.run import FolderInUse, run_tuning
     from tuning.storage import StorageError
+
+    def fail(message: object) -> int:
+        print(f"fuzzynav tune: {message}", file=sys.stderr)
+        return 2
 
     try:
         base = load_config(args.config)
@@ -47,8 +55,7 @@ def run(args: argparse.Namespace) -> int:
             overrides = {**base.out_overrides(args.out), **overrides}
         config = load_config(args.config, overrides) if overrides else base
     except (ConfigError, OSError) as err:
-        print(f"fuzzynav tune: {err}", file=sys.stderr)
-        return 2
+        return fail(err)
     objective = objective_module.build_objective(config)
     if args.benchmark:
         times = objective.benchmark((1, 2))
@@ -59,12 +66,15 @@ def run(args: argparse.Namespace) -> int:
     try:
         result = run_tuning(config, objective, progress=False if args.no_progress else None,
                             handle_sigint=True)
-    except StorageError as err:
-        print(f"fuzzynav tune: {err}", file=sys.stderr)
-        return 2
+    except (StorageError, FolderInUse) as err:
+        return fail(err)
     outcome = result.outcome
+    if not result.exported:
+        print(f"nothing to do: study {outcome.study.study_name!r} holds its "
+              f"{outcome.n_complete} complete trials and {result.run_dir} their outputs",
+              file=sys.stderr)
+        return 0
     state = "stopped early" if outcome.interrupted else "done"
     print(f"{state}: {outcome.n_complete} complete trials in study "
           f"{outcome.study.study_name!r}; outputs in {result.run_dir}", file=sys.stderr)
-    return 0
-
+    return EXIT_INTERRUPTED if outcome.interrupted else 0

@@ -17,11 +17,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="a registered baseline (paper, straight, dwa, mppi); repeat for "
                              "several")
     parser.add_argument("--dwa-weights", metavar="PATH",
-                        help="tuned DWA weights (default: <run dir>/dwa.json if it exists, "
-                             "else DWA's hand-set defaults)")
+                        help="tuned DWA weights (default: dwa.json beside the first controller "
+                             "file, else in the config's run dir, else DWA's hand-set defaults)")
     parser.add_argument("--mppi-weights", metavar="PATH",
-                        help="tuned MPPI weights (default: <run dir>/mppi.json if it exists, "
-                             "else nav2's defaults)")
+                        help="tuned MPPI weights (default: mppi.json beside the first "
+                             "controller file, else in the config's run dir, else nav2's "
+                             "defaults)")
     parser.add_argument("--config", required=True,
                         help="YAML config: scenarios, time limit, noise, and the robot the "
                              "baselines drive (a controller file drives its own robot, lidar "
@@ -45,10 +46,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="scenarios drawn in the trajectory grid (0: none)")
     parser.add_argument("--json", action="store_true", help="print one JSON list")
     parser.add_argument("--out", metavar="DIR",
-                        help="write evaluation.json and evaluation.png here "
-                             "(default: <run dir>/evaluation)")
-    parser.add_argument("--no-report", action="store_true", help="write no files")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+                        help="write evaluation.json and evaluation.png here (default: no files)")
+    parser.add_argument("--no-report", action="store_true",
+                        help="write no files even with --out (the default without it)")
+    parser.add_argument("--no-progress", action="store_true",
+                        help="no progress (default: a bar on a terminal, plain lines off it)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -94,8 +96,11 @@ def run(args: argparse.Namespace) -> int:
             baseline = BASELINES[name]
             if baseline.tunable:
                 given = getattr(args, f"{name}_weights", None)
-                path = Path(given) if given else config.run_dir / f"{name}.json"
-                if given or path.is_file():
+                beside = [Path(args.controllers[0]).parent] if args.controllers else []
+                found = [d / f"{name}.json" for d in (*beside, config.run_dir)
+                         if (d / f"{name}.json").is_file()]
+                path = Path(given) if given else (found[0] if found else None)
+                if path is not None:
                     weights, note = dataclasses.asdict(baseline.load_weights(path)), str(path)
             contenders.append(baseline_contender(name, config.robot, weights, note))
         seeds, kinds = split_scenarios(config, args.split, args.episodes, args.seed,
@@ -106,8 +111,9 @@ def run(args: argparse.Namespace) -> int:
     generators = tuple((g.type, g.params) for g in config.scenarios.generators)
     if args.simulator == "irsim":
         return _run_irsim(args, config, generators, seeds, kinds, settings.max_time_s, fail)
+    report = args.out is not None and not args.no_report
     result = evaluate_contenders(contenders, generators, settings, seeds, kinds,
-                                 show=0 if args.no_report else args.show,
+                                 show=args.show if report else 0,
                                  progress=False if args.no_progress else None)
     table = rows(result, contenders, args.split if args.seed is None else None, root,
                  config.scenarios.families, config.scenarios.held_out)
@@ -117,10 +123,10 @@ def run(args: argparse.Namespace) -> int:
         drawn = f"{args.split} split" if args.seed is None else f"root seed {args.seed}"
         print(f"{config.name}, {drawn}: {len(seeds)} scenarios, the same for every controller")
         print(format_table(table))
-    if not args.no_report:
+    if report:
         from fuzzynav.plots.evaluation import plot_evaluation
 
-        out = Path(args.out) if args.out else config.run_dir / "evaluation"
+        out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         (out / "evaluation.json").write_text(json.dumps(table, indent=2) + "\n",
                                              encoding="utf-8")
@@ -160,8 +166,8 @@ def _run_irsim(args, config, generators, seeds, kinds, max_time_s: float, fail) 
     else:
         print(f"{config.name}, {args.split} split in ir-sim: {len(seeds)} scenarios")
         print(format_irsim_table(table))
-    if not args.no_report:
-        out = Path(args.out) if args.out else config.run_dir / "evaluation"
+    if args.out is not None and not args.no_report:  # files only where told, as above
+        out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         (out / "evaluation_irsim.json").write_text(json.dumps(table, indent=2) + "\n",
                                                    encoding="utf-8")

@@ -1,4 +1,4 @@
-"""What a run leaves in ``results/<name>/`` once its search stops (finished or interrupted).
+"""What a run leaves in its folder (``runs/<name>/``) once its search stops (done or stopped).
 
 Selection follows the splits' roles: the candidates (below, plus the warm start) are
 re-evaluated together on the validation scenarios, the best there is exported, and that
@@ -17,14 +17,23 @@ Files: ``controller.json`` (the selected controller), ``metrics.json`` (per-spli
 the selected controller beside the warm start), ``report.md`` (the same as a table),
 ``history.png``, ``pareto.json`` and ``pareto.png`` (several objectives), ``run.json`` (seeds,
 storage, package versions). ``config.yaml``, the resolved config, is written when the run starts.
+
+The set is written whole or not at all, file by file: everything goes to a staging folder
+first and is then renamed into place, ``run.json`` last. ``run.json`` and ``metrics.json``
+carry one ``run_id``, and ``run.json`` the SHA-256 of every other file of the set, so a reader
+(and the next run, :func:`outputs_are_current`) can tell a consistent set from a mix.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
+import os
 import platform
+import shutil
 import sys
+import uuid
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from importlib import metadata
@@ -36,14 +45,16 @@ import optuna
 from optuna.trial import FrozenTrial, TrialState
 
 from fuzzynav.provenance import provenance
+from fuzzynav.progress import phase
 from tuning.config import SearchConfig, TuneConfig
 from tuning.cost import scalar_cost
 from tuning.objective import Evaluation, Objective, Split
 from tuning.redact import redact_argv, redact_url
 from tuning.study import trial_vector
 
-__all__ = ["PACKAGES", "Candidate", "Selection", "export_results", "package_versions",
-           "recombined_mean", "validation_candidates", "write_json"]
+__all__ = ["PACKAGES", "Candidate", "Selection", "export_results", "outputs_are_current",
+           "package_versions", "recombined_mean", "replace_atomically", "validation_candidates",
+           "write_json"]
 
 PACKAGES = ("fuzzynav", "numpy", "scipy", "optuna", "cmaes", "joblib", "cvxpy", "pyyaml",
             "matplotlib", "tqdm", "psycopg", "psycopg-binary", "sqlalchemy")
@@ -84,8 +95,35 @@ def package_versions(names: tuple[str, ...] = PACKAGES) -> dict[str, str | None]
 
 
 def write_json(path: str | Path, doc: Any) -> None:
-    """JSON with non-finite floats written as null (strict JSON)."""
-    Path(path).write_text(json.dumps(_finite(doc), indent=2) + "\n", encoding="utf-8")
+    """JSON with non-finite floats written as null (strict JSON), replaced atomically."""
+    replace_atomically(path, json.dumps(_finite(doc), indent=2) + "\n")
+
+
+def replace_atomically(path: str | Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file and a rename: a kill leaves the old
+    file or the new one, never half of one."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "w", encoding="utf-8") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def outputs_are_current(study: optuna.Study, run_dir: Path) -> bool:
+    """True when ``run_dir`` holds a complete, consistent export of the study as it is now
+    (its COMPLETE trials, not interrupted), so that exporting again would change nothing."""
+    try:
+        run = json.loads((Path(run_dir) / "run.json").read_text(encoding="utf-8"))
+        metrics = json.loads((Path(run_dir) / "metrics.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    n_complete = len(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)))
+    hashes = run.get("outputs") or {}
+    return (not run.get("interrupted", True) and metrics.get("run_id") == run.get("run_id")
+            and metrics.get("n_complete") == n_complete and bool(hashes)
+            and all(_sha256(Path(run_dir) / name) == digest for name, digest in hashes.items()))
 
 
 def export_results(
@@ -97,14 +135,38 @@ def export_results(
     interrupted: bool = False,
     seed: int | None = None,
     resumed: bool = False,
+    progress: bool = False,
 ) -> Selection | None:
-    """Select, evaluate and write everything; None when the study has no COMPLETE trial."""
+    """Select, evaluate and write everything; None when the study has no COMPLETE trial.
+
+    ``progress``: a line when each phase (validation, test, pictures) starts and ends."""
     run_dir.mkdir(parents=True, exist_ok=True)
+    run_id = uuid.uuid4().hex
+    staging = run_dir / f".export-{run_id}"
+    staging.mkdir()
+    try:
+        selection = _export(config, objective, study, staging, run_id, interrupted, seed,
+                            resumed, progress)
+        outputs = sorted(p.name for p in staging.iterdir() if p.name != "run.json")
+        for name in outputs:
+            os.replace(staging / name, run_dir / name)
+        os.replace(staging / "run.json", run_dir / "run.json")  # last: it vouches for the rest
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    for stale in run_dir.glob(".export-*"):  # left by a run killed while exporting
+        shutil.rmtree(stale, ignore_errors=True)
+    return selection
+
+
+def _export(config: TuneConfig, objective: Objective, study: optuna.Study, run_dir: Path,
+            run_id: str, interrupted: bool, seed: int | None, resumed: bool,
+            progress: bool) -> Selection | None:
     names = tuple(objective.names)
     complete = [t for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
                 if set(t.params) == set(names)]
-    _write_run_record(config, study, run_dir, complete, seed, interrupted, resumed)
+    record = _run_record(config, study, run_dir, complete, seed, interrupted, resumed, run_id)
     if not complete:
+        write_json(run_dir / "run.json", record)
         return None
     many = len(study.directions) > 1
     pareto = _pareto_trials(study, complete) if many else []
@@ -113,18 +175,23 @@ def export_results(
     candidates = _candidates(config, complete, pareto, names)
     X = np.stack([c.x for c in candidates])
     baseline = np.asarray(objective.x0, dtype=float)[None, :]
-    validation = objective.evaluate(np.vstack([X, baseline]), _split_seed(config, "validation"),
-                                    "validation")
+    n_val = config.scenarios.validation.count
+    with phase(f"validation: {len(X) + 1} controllers x {n_val} scenarios", enabled=progress):
+        validation = objective.evaluate(np.vstack([X, baseline]),
+                                        _split_seed(config, "validation"), "validation")
     cost = _scalar(config, validation)
     best = int(np.argmin(cost[:-1]))
     chosen = candidates[best]
-    test = objective.evaluate(np.vstack([X[best:best + 1], baseline]),
-                              _split_seed(config, "test"), "test")
+    with phase(f"test: 2 controllers x {config.scenarios.test.count} scenarios",
+               enabled=progress):
+        test = objective.evaluate(np.vstack([X[best:best + 1], baseline]),
+                                  _split_seed(config, "test"), "test")
     trial = chosen.trial
     train_row = ({} if trial is None else
                  {"cost": trial.values[0] if not many else None, "values": list(trial.values),
                   **trial.user_attrs.get("metrics", {})})
     metrics = {
+        "run_id": run_id,
         "study": study.study_name,
         "selected_trial": None if trial is None else trial.number,
         "selected": chosen.label,
@@ -140,12 +207,16 @@ def export_results(
                  "by_family": _by_family(config, test)},
     }
     write_json(run_dir / "metrics.json", metrics)
-    (run_dir / "report.md").write_text(_report(config, metrics), encoding="utf-8")
+    replace_atomically(run_dir / "report.md", _report(config, metrics))
     objective.export(X[best], run_dir / "controller.json")
-    _plot(study, complete, run_dir, objective)
-    draw = getattr(objective, "draw", None)
-    if draw is not None:
-        draw(X[best], run_dir, _split_seed(config, "test"))
+    with phase("pictures", enabled=progress):
+        _plot(study, complete, run_dir, objective)
+        draw = getattr(objective, "draw", None)
+        if draw is not None:
+            draw(X[best], run_dir, _split_seed(config, "test"))
+    record["outputs"] = {p.name: _sha256(p) for p in sorted(run_dir.iterdir())
+                         if p.name != "run.json"}
+    write_json(run_dir / "run.json", record)
     return Selection(trial=None if trial is None else trial.number, x=X[best], metrics=metrics,
                      label=chosen.label)
 
@@ -284,7 +355,8 @@ def _report(config: TuneConfig, metrics: dict[str, Any]) -> str:
     lines = [f"# {config.name}: tuned controller against the warm start", "",
              f"Selected {metrics['selected']} of {metrics['n_complete']} complete trials "
              f"(study `{metrics['study']}`), chosen on the validation split among "
-             f"{', '.join(metrics['validation']['candidates'])}.", "",
+             f"{', '.join(metrics['validation']['candidates'])}. Run `{metrics['run_id']}`.",
+             "",
              "| split | controller | scenarios | " + " | ".join(columns) + " |",
              "|---|---|---|" + "---|" * len(columns)]
     for split in ("validation", "test"):
@@ -323,15 +395,16 @@ def _plot(study: optuna.Study, complete: list[FrozenTrial], run_dir: Path,
                  label=objective.objective_names[0], title=study.study_name)
 
 
-def _write_run_record(config: TuneConfig, study: optuna.Study, run_dir: Path,
-                      complete: list[FrozenTrial], seed: int | None, interrupted: bool,
-                      resumed: bool) -> None:
+def _run_record(config: TuneConfig, study: optuna.Study, run_dir: Path,
+                complete: list[FrozenTrial], seed: int | None, interrupted: bool,
+                resumed: bool, run_id: str) -> dict[str, Any]:
     generation_seeds = sorted({int(t.user_attrs["generation_seed"]) for t in complete
                                if "generation_seed" in t.user_attrs})
     doc = {
+        "run_id": run_id,  # also in metrics.json; "outputs" hashes the rest of the set
         "written": datetime.now(UTC).isoformat(timespec="seconds"),
         "study": study.study_name,
-        "storage": redact_url(config.storage.url) or str(run_dir / "journal.log"),
+        "storage": redact_url(config.storage.url) or str(config.run_dir / "journal.log"),
         "interrupted": interrupted,
         "resumed": resumed,  # the study held trials when this run began (a resume or a join)
         "n_jobs": config.n_jobs,
@@ -347,7 +420,11 @@ def _write_run_record(config: TuneConfig, study: optuna.Study, run_dir: Path,
         "versions": package_versions(),
         "provenance": provenance(),  # the machine and the numerical code paths
     }
-    write_json(run_dir / "run.json", doc)
+    return doc
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def _finite(obj: Any) -> Any:

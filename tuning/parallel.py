@@ -10,6 +10,8 @@ only its own scenarios), else along the candidates.
 
 Workers are joblib's reusable loky processes, so they start once per run, not per generation.
 They ignore SIGINT: Ctrl-C reaches the main process, which finishes the generation and stops.
+They exit after ``IDLE_WORKER_S`` without work (loky's default is 300 s), so that workers of a
+main process killed with SIGKILL do not outlive it for minutes.
 """
 
 from __future__ import annotations
@@ -23,6 +25,8 @@ import numpy as np
 from fuzzynav.sim.scenarios import scenario_seeds  # re-exported: tuning's callers use it
 
 __all__ = ["EpisodeFn", "benchmark_generation", "run_batch", "scenario_seeds", "split_grid"]
+
+IDLE_WORKER_S = 10  # [s] a worker process with no batch this long exits (restarts cost ~1 s)
 
 # (X: (p, D) in [0, 1], seeds: (s,) uint64, kinds: (s,) int) -> {metric: (p, s)}; kinds[j]
 # indexes config.scenarios.generators. Must be picklable (it is sent to worker processes).
@@ -60,12 +64,14 @@ def run_batch(
         raise ValueError(f"kinds has shape {kinds.shape}, seeds {seeds.shape}")
     if n_jobs <= 1:
         return _as_arrays(episodes(X, seeds, kinds), n_candidates, n_scenarios)
-    from joblib import Parallel, delayed
+    from joblib import Parallel, delayed, parallel_config
 
     chunks = split_grid(n_candidates, n_scenarios, n_jobs)
-    parts = Parallel(n_jobs=n_jobs, backend="loky")(
-        delayed(_run_chunk)(episodes, X[rows], seeds[cols], kinds[cols]) for rows, cols in chunks
-    )
+    with parallel_config(backend="loky", idle_worker_timeout=IDLE_WORKER_S):
+        parts = Parallel(n_jobs=n_jobs)(
+            delayed(_run_chunk)(episodes, X[rows], seeds[cols], kinds[cols])
+            for rows, cols in chunks
+        )
     out: dict[str, np.ndarray] = {}
     for (rows, cols), part in zip(chunks, parts, strict=True):
         for name, value in part.items():

@@ -1,6 +1,6 @@
 """Where a study lives: an Optuna journal file (the default) or a database URL.
 
-The journal is an append-only log under ``results/<name>/``: every finished trial is one
+The journal is an append-only log under ``runs/<name>/``: every finished trial is one
 fsync'ed line, so a crash or ``kill -9`` loses at most the trials still running, and opening
 the same file again resumes the study. A ``postgresql://`` URL puts the study in a database
 that any number of workers, on any number of machines, can join by study name.
@@ -9,6 +9,7 @@ that any number of workers, on any number of machines, can join by study name.
 from __future__ import annotations
 
 import fcntl
+import os
 import time
 import warnings
 from pathlib import Path
@@ -20,8 +21,8 @@ from optuna.storages.journal import JournalFileBackend, JournalFileSymlinkLock
 
 from tuning.redact import redact_text, redact_url
 
-__all__ = ["JOURNAL_FILE", "StorageError", "claim_journal", "is_database_url", "open_storage",
-           "redact_url"]
+__all__ = ["JOURNAL_FILE", "StorageError", "claim_journal", "is_database_url", "journal_path",
+           "open_storage", "redact_url", "tidy_journal"]
 
 JOURNAL_FILE = "journal.log"
 _MAX_RETRY = 3  # a trial whose workers died this many times is left FAILed
@@ -52,6 +53,51 @@ def open_storage(url: str | None, run_dir: Path, heartbeat_s: int = 30,
         return JournalStorage(JournalFileBackend(str(path), lock_obj=lock))
     assert url is not None
     return _rdb_storage(url, heartbeat_s, 4 * heartbeat_s if grace_s is None else grace_s)
+
+
+def journal_path(url: str | None, run_dir: Path) -> Path | None:
+    """The journal file behind ``storage.url`` (None for a database)."""
+    if is_database_url(url):
+        return None
+    return Path(url) if url is not None else Path(run_dir) / JOURNAL_FILE
+
+
+def tidy_journal(path: Path | None) -> list[str]:
+    """Repair what a kill can leave in a journal; call only as its sole writer
+    (:func:`claim_journal`). Returns one note per repair, for the user.
+
+    - A last line cut mid-write (a kill or a full disk while appending): every complete entry
+      ends with a newline, so a file that does not is cut back to its last newline, after a copy
+      of the whole file is kept beside it (``journal.log.torn-<time>``). The cut entry was never
+      acknowledged, so nothing finished is lost; without the repair the next entry is appended
+      to the fragment and the journal no longer opens.
+    - Lock files a killed writer left (``journal.log.lock`` and ``journal.log.lock<uuid>.rename``,
+      Optuna's symlink lock) are removed.
+    """
+    if path is None or not path.is_file():
+        return []
+    notes = []
+    for leftover in path.parent.glob(f"{path.name}.lock*"):
+        if leftover.is_symlink() or leftover.name.endswith(".rename"):
+            leftover.unlink(missing_ok=True)
+    size = path.stat().st_size
+    if size:
+        with open(path, "rb") as f:
+            f.seek(size - 1)
+            torn = f.read(1) != b"\n"
+        if torn:
+            data = path.read_bytes()
+            keep = data.rfind(b"\n") + 1
+            backup = path.with_name(f"{path.name}.torn-{time.strftime('%Y%m%dT%H%M%S')}")
+            backup.write_bytes(data)
+            with open(path, "r+b") as f:
+                f.truncate(keep)
+                f.flush()
+                os.fsync(f.fileno())
+            notes.append(f"{path}: the last line was cut ({len(data) - keep} bytes, a write "
+                         f"interrupted by a kill); removed it and kept the file as it was in "
+                         f"{backup.name}")
+    return notes
 
 
 def claim_journal(url: str | None, run_dir: Path) -> IO[str] | None:

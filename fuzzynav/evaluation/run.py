@@ -135,12 +135,13 @@ def evaluate_contenders(
     progress: bool | None = None,
 ) -> EvaluationRun:
     """Every contender on every scenario ``(seeds, kinds)``; the first ``show`` episodes are run
-    again with recording on, for pictures. ``progress``: a tqdm bar (None: on a terminal).
+    again with recording on, for pictures. ``progress``: a bar on a terminal, plain lines off
+    it (None), or nothing (False); ``fuzzynav.progress``.
 
     The policy's time per step is measured twice: over the batches (``compute_s``, shared out
     over the episodes that drove in each call), and driving the first scenario alone, a batch
     of one, as one robot runs it (``single_s``)."""
-    from tqdm import tqdm
+    from fuzzynav.progress import Progress
 
     names = tuple(c.name for c in contenders)
     if len(set(names)) != len(names):
@@ -159,11 +160,10 @@ def evaluate_contenders(
     single_s: dict[str, float] = {}
     single_steps: dict[str, int] = {}
     shown: dict[str, tuple[World, Trajectory]] = {}
-    bar = tqdm(total=len(seeds) * len(contenders), unit="episode", dynamic_ncols=True,
-               disable=None if progress is None else not progress)
+    bar = Progress(len(seeds) * len(contenders), "evaluate", "episodes", enabled=progress)
     try:
         for c in contenders:
-            bar.set_description(c.name)
+            bar.fields["controller"] = c.name
             settings = c.settings(rollout_config) if c.settings else rollout_config
             clock = [0.0]
             parts: dict[str, list[np.ndarray]] = {k: [] for k in _METRICS}
@@ -174,7 +174,7 @@ def evaluate_contenders(
                 for key in _METRICS:
                     parts[key].append(np.asarray(getattr(result.metrics, key)))
                 steps += int(result.final.metrics.n_steps.sum())
-                bar.update(world.batch)
+                bar.update(bar.done + world.batch)
             metrics[c.name] = {k: np.concatenate(v) for k, v in parts.items()}
             compute_s[c.name] = clock[0]
             robot_steps[c.name] = steps

@@ -93,10 +93,13 @@ def test_kill_9_at_random_moments_then_resume(tmp_path: Path, subprocess_env) ->
 def test_ctrl_c_finishes_the_generation_and_exports(tmp_path: Path, subprocess_env) -> None:
     # Two processes per generation, and SIGINT to the whole process group, as a terminal sends.
     config, run_dir = _config(tmp_path, generations=50, n_jobs=2)
-    proc = _start(config, subprocess_env, delay=0.1, new_session=True)
+    proc = subprocess.Popen([sys.executable, str(SPHERE), "fuzzynav", "--delay", "0.1", "tune",
+                             str(config), "--no-progress"], env=subprocess_env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                            start_new_session=True)
     _wait_for(run_dir, 6, proc)
     os.killpg(proc.pid, signal.SIGINT)
-    assert proc.wait(timeout=60) == 0, proc.stderr.read().decode()
+    assert proc.wait(timeout=60) == 130, proc.stderr.read().decode()  # and still exported:
     trials = _trials(run_dir)
     assert all(t.state == TrialState.COMPLETE for t in trials)
     assert (len(trials) - 1) % 5 == 0 and len(trials) < 1 + 50 * 5
@@ -158,3 +161,39 @@ def test_a_run_killed_anywhere_resumes_to_the_uninterrupted_controller(
     resumed = {(t.user_attrs["generation"], t.user_attrs.get("index", 0)): (t.params, t.value)
                for t in _trials(run_dir) if t.state == TrialState.COMPLETE}
     assert resumed == by_slot
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def test_worker_processes_do_not_outlive_a_killed_run(tmp_path: Path, subprocess_env) -> None:
+    config, run_dir = _config(tmp_path, generations=50, n_jobs=2)
+    proc = _start(config, subprocess_env, delay=0.3)
+    _wait_for(run_dir, 6, proc)
+    workers = [p for p in _children(proc.pid)
+               if b"loky" in Path(f"/proc/{p}/cmdline").read_bytes()
+               or b"joblib" in Path(f"/proc/{p}/cmdline").read_bytes()]
+    assert workers, "no worker processes found"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=10)
+    end = time.monotonic() + 60
+    while any(_alive(p) for p in workers):
+        assert time.monotonic() < end, "worker processes still alive a minute after the kill"
+        time.sleep(0.5)
