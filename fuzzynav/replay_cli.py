@@ -14,23 +14,11 @@ import argparse
 import sys
 from pathlib import Path
 
+from fuzzynav.cli_args import point, pose
+
 HELP = "Run a controller over a recorded log (MCAP, ROS 1/2 bag) and compare its commands."
 
 
-def _point(text: str) -> tuple[float, float]:
-    try:
-        x, y = (float(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected X,Y in metres, got {text!r}") from None
-    return x, y
-
-
-def _pose(text: str) -> tuple[float, float, float]:
-    try:
-        x, y, theta = (float(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected X,Y,THETA (m, m, rad), got {text!r}") from None
-    return x, y, theta
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -44,11 +32,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "(default: encoders where logged)")
     parser.add_argument("--tolerance", type=float, default=1e-6, metavar="MPS",
                         help="a step differs when a wheel differs by more [m/s] (default 1e-6)")
-    parser.add_argument("--start", type=_pose, metavar="X,Y,THETA",
+    parser.add_argument("--start", type=pose, metavar="X,Y,THETA",
                         help="start pose (default: the first odometry pose)")
-    parser.add_argument("--goal", type=_point, metavar="X,Y",
+    parser.add_argument("--goal", type=point, metavar="X,Y",
                         help="the goal, when the log has no route topic")
-    parser.add_argument("--waypoint", action="append", default=[], type=_point, metavar="X,Y",
+    parser.add_argument("--waypoint", action="append", default=[], type=point, metavar="X,Y",
                         help="intermediate waypoint before --goal; repeat for more")
     for name, default in (("scan", d.scan), ("scan-exact", d.scan_exact), ("joint", d.joints),
                           ("odom", d.odom), ("wheel-cmd", d.wheel_cmd), ("cmd-vel", d.cmd_vel),

@@ -20,6 +20,8 @@ import traceback
 from collections.abc import Callable
 from typing import Any
 
+from fuzzynav.cli_args import point, pose
+
 HELP = "Drive the robot to a goal with a controller file (RPLIDAR A2 + motor board)."
 
 
@@ -46,24 +48,6 @@ def _finite(text: str) -> float:
     return value
 
 
-def _point(text: str) -> tuple[float, float]:
-    try:
-        x, y = (float(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected X,Y in metres, got {text!r}") from None
-    if not (math.isfinite(x) and math.isfinite(y)):
-        raise argparse.ArgumentTypeError(f"non-finite point {text!r}")
-    return x, y
-
-
-def _pose(text: str) -> tuple[float, float, float]:
-    try:
-        x, y, theta = (float(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected X,Y,THETA (m, m, rad), got {text!r}") from None
-    if not all(math.isfinite(v) for v in (x, y, theta)):
-        raise argparse.ArgumentTypeError(f"non-finite pose {text!r}")
-    return x, y, theta
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -75,11 +59,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "the ports: emulated lidar and motor board on pseudo-terminals")
     parser.add_argument("--seed", type=int, default=0,
                         help="with --emulate: the scenario episode's seed (default 0)")
-    parser.add_argument("--goal", type=_point, metavar="X,Y",
+    parser.add_argument("--goal", type=point, metavar="X,Y",
                         help="goal [m] (with --emulate, default: the scenario's)")
-    parser.add_argument("--waypoint", action="append", default=[], type=_point, metavar="X,Y",
+    parser.add_argument("--waypoint", action="append", default=[], type=point, metavar="X,Y",
                         help="intermediate waypoint [m], in order; repeat for more")
-    parser.add_argument("--start", type=_pose, default=None, metavar="X,Y,THETA",
+    parser.add_argument("--start", type=pose, default=None, metavar="X,Y,THETA",
                         help="start pose [m, m, rad] (default 0,0,0; the scenario's with "
                              "--emulate)")
     parser.add_argument("--log", metavar="FILE",
