@@ -44,8 +44,8 @@ import numpy as np
 import optuna
 from optuna.trial import FrozenTrial, TrialState
 
-from fuzzynav.provenance import provenance
 from fuzzynav.progress import phase
+from fuzzynav.provenance import provenance
 from tuning.config import SearchConfig, TuneConfig
 from tuning.cost import scalar_cost
 from tuning.objective import Evaluation, Objective, Split
