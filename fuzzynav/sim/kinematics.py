@@ -36,9 +36,11 @@ def wrap_angle(theta_rad: np.ndarray) -> np.ndarray:
 
 
 def limit_wheel_speeds(params: RobotParams, command_mps: np.ndarray,
-                       current_mps: np.ndarray) -> np.ndarray:
+                       current_mps: np.ndarray, accel_factor: np.ndarray | None = None
+                       ) -> np.ndarray:
     """The wheel speeds (B, 2) reached in one control period from ``current_mps`` toward
-    ``command_mps`` under the speed limit and the acceleration limit of ``params``.
+    ``command_mps`` under the speed limit and the acceleration limit of ``params``, times
+    ``accel_factor`` (B,) for each episode where given.
 
     A non-finite command (a controller bug) is treated as a stop request.
     """
@@ -46,6 +48,8 @@ def limit_wheel_speeds(params: RobotParams, command_mps: np.ndarray,
     vmax = params.max_wheel_speed_mps
     command = np.clip(command, -vmax, vmax)  # [m/s]
     dv_max = params.max_wheel_accel_mps2 * params.control_period_s  # [m/s] per period
+    if accel_factor is not None:
+        dv_max = dv_max * np.asarray(accel_factor)[:, None]  # (B, 1)
     return current_mps + np.clip(command - current_mps, -dv_max, dv_max)
 
 

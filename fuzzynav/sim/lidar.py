@@ -36,6 +36,8 @@ __all__ = ["SENSE", "beam_angles", "cast_rays", "scan", "sense"]
 # Episodes per chunk of the numpy path: bounds the (N,) temporaries (about 1,500 candidates per
 # episode in the warehouse at 400 beams) while amortising numpy's per-call cost.
 _CHUNK_EPISODES = 256
+# A noise std [m] and a dropout probability [-] per noise row, each (rows,): see :func:`scan`.
+NoiseLevels = tuple[np.ndarray, np.ndarray]
 # A disc whose centre is within (1 + this) * radius of the sensor is treated as containing it.
 _INSIDE_MARGIN = 1e-9
 
@@ -214,16 +216,18 @@ def _cast_chunk(pose, angles, even, walls, wall_valid, centre_xy, radius_m, acti
 
 
 def scan(params: LidarParams, exact_m: np.ndarray,
-         rng: np.random.Generator | ScenarioNoise | None, backend: str | None = None
-         ) -> np.ndarray:
+         rng: np.random.Generator | ScenarioNoise | None, backend: str | None = None,
+         levels: NoiseLevels | None = None) -> np.ndarray:
     """The scan the sensor reports for exact ranges (B, R): noise, dropouts and range limits.
 
     With ``rng`` None the scan is noiseless and has no dropouts (range limits still apply). The
     error is :func:`fuzzynav.sim.noise.range_perturbation`; a ScenarioNoise draws it once per
     scenario and it is broadcast over the candidates that share the scenario. Both backends
-    draw the same error; the numba one adds it and applies the limits in one pass.
+    draw the same error; the numba one adds it and applies the limits in one pass. ``levels``:
+    a noise std [m] and a dropout probability per noise row (per scenario of a ScenarioNoise,
+    per episode otherwise) instead of ``params``' (domain randomisation).
     """
-    error = _range_error(params, exact_m.shape, rng)
+    error = _range_error(params, exact_m.shape, rng, levels)
     if resolve_backend(backend) == "numba":
         from fuzzynav.sim import _numba
 
@@ -248,7 +252,7 @@ def _limited(params: LidarParams, exact_m: np.ndarray, error: np.ndarray | None)
 def sense(params: LidarParams, pose: np.ndarray, angles: np.ndarray, walls: np.ndarray,
           wall_valid: np.ndarray, centre_xy: np.ndarray, radius_m: np.ndarray,
           active: np.ndarray, rng: np.random.Generator | ScenarioNoise | None,
-          backend: str | None = None) -> np.ndarray:
+          backend: str | None = None, levels: NoiseLevels | None = None) -> np.ndarray:
     """``scan(params, cast_rays(...), rng)``: the (B, R) scan [m] from the pose (arguments as
     for :func:`cast_rays` and :func:`scan`).
 
@@ -256,27 +260,32 @@ def sense(params: LidarParams, pose: np.ndarray, angles: np.ndarray, walls: np.n
     limits each episode's row in one kernel while the row is in cache, and keeps no exact
     ranges."""
     return SENSE[resolve_backend(backend)](params, pose, angles, walls, wall_valid, centre_xy,
-                                           radius_m, active, rng)
+                                           radius_m, active, rng, levels)
 
 
 def _sense_numpy(params: LidarParams, pose: np.ndarray, angles: np.ndarray, walls: np.ndarray,
                  wall_valid: np.ndarray, centre_xy: np.ndarray, radius_m: np.ndarray,
-                 active: np.ndarray, rng: np.random.Generator | ScenarioNoise | None
-                 ) -> np.ndarray:
+                 active: np.ndarray, rng: np.random.Generator | ScenarioNoise | None,
+                 levels: NoiseLevels | None = None) -> np.ndarray:
     exact = _cast_rays_numpy(pose, angles, walls, wall_valid, centre_xy, radius_m, active)
-    return _limited(params, exact, _range_error(params, exact.shape, rng))
+    return _limited(params, exact, _range_error(params, exact.shape, rng, levels))
 
 
 def _sense_numba(params: LidarParams, pose: np.ndarray, angles: np.ndarray, walls: np.ndarray,
                  wall_valid: np.ndarray, centre_xy: np.ndarray, radius_m: np.ndarray,
-                 active: np.ndarray, rng: np.random.Generator | ScenarioNoise | None
-                 ) -> np.ndarray:
+                 active: np.ndarray, rng: np.random.Generator | ScenarioNoise | None,
+                 levels: NoiseLevels | None = None) -> np.ndarray:
     from fuzzynav.sim import _numba
 
     angles = np.asarray(angles, dtype=float)
-    error = _range_error(params, (pose.shape[0], angles.shape[0]), rng)
+    error = _range_error(params, (pose.shape[0], angles.shape[0]), rng, levels)
     return _numba.sense(pose, angles, walls, wall_valid, centre_xy, radius_m, active,
                         _evenly_spaced(angles), error, params.range_min_m, params.range_max_m)
+
+
+def _perturbation(rng: np.random.Generator, shape: tuple[int, ...], std_m: float,
+                  dropout_prob: float) -> np.ndarray:
+    return range_perturbation(rng, shape, float(std_m), float(dropout_prob))
 
 
 # backend -> :func:`sense` of that backend (``fuzzynav.sim.kernels`` picks one per rollout)
@@ -284,12 +293,19 @@ SENSE = {"numpy": _sense_numpy, "numba": _sense_numba}
 
 
 def _range_error(params: LidarParams, shape: tuple[int, int],
-                 rng: np.random.Generator | ScenarioNoise | None) -> np.ndarray | None:
+                 rng: np.random.Generator | ScenarioNoise | None,
+                 levels: NoiseLevels | None = None) -> np.ndarray | None:
     """The draw of :func:`scan`: (B, R) error, or (S, R) for a ScenarioNoise (episode b takes
-    row b % S); None without an rng."""
+    row b % S); None without an rng. With ``levels`` each row has its own std and dropout
+    probability (the same draws, row by row, as ``params`` with that row's levels)."""
     std, p = params.range_noise_std_m, params.dropout_prob
     if rng is None:
         return None
+    if levels is not None:
+        if isinstance(rng, ScenarioNoise):
+            return rng.per_scenario_rows(_perturbation, shape, *levels)
+        return np.stack([_perturbation(rng, shape[1:], s, q) for s, q in zip(*levels,
+                                                                            strict=True)])
     if isinstance(rng, ScenarioNoise):
         return rng.per_scenario(partial(range_perturbation, std_m=std, dropout_prob=p), shape)
     return range_perturbation(rng, shape, std, p)  # inf: dropout

@@ -87,7 +87,8 @@ class ScenarioNoise:
     def __init__(self, seeds: Sequence[int] | np.ndarray, repeats: int) -> None:
         if repeats < 1:
             raise ValueError("repeats must be >= 1")
-        self._rngs = [np.random.default_rng(int(s)) for s in np.asarray(seeds).ravel()]
+        self.seeds = tuple(int(s) for s in np.asarray(seeds).ravel())  # (S,) one per scenario
+        self._rngs = [np.random.default_rng(s) for s in self.seeds]
         self.repeats = repeats
 
     @property
@@ -107,6 +108,16 @@ class ScenarioNoise:
         if not shape or shape[0] != self.batch:
             raise ValueError(f"ScenarioNoise draws for a batch of {self.batch}, asked for {shape}")
         return np.stack([draw(r, shape[1:]) for r in self._rngs])
+
+    def per_scenario_rows(self, draw: Callable[..., np.ndarray], shape: tuple[int, ...],
+                          *columns: np.ndarray) -> np.ndarray:
+        """As :meth:`per_scenario`, with row ``j`` drawn as ``draw(generator_j, shape[1:],
+        columns[0][j], columns[1][j], ...)``: a draw whose levels differ by scenario."""
+        shape = tuple(shape)
+        if not shape or shape[0] != self.batch:
+            raise ValueError(f"ScenarioNoise draws for a batch of {self.batch}, asked for {shape}")
+        return np.stack([draw(r, shape[1:], *(c[j] for c in columns))
+                         for j, r in enumerate(self._rngs)])
 
     def _draw(self, method: str, shape: tuple[int, ...]) -> np.ndarray:
         rows = self.per_scenario(lambda r, s: getattr(r, method)(s), shape)  # (S, ...)

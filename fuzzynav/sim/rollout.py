@@ -10,8 +10,9 @@ population x scenarios batch. Each control period of length T_s, for every runni
 4. the policy maps the :class:`Observation` to an :class:`Action`;
 5. the wheel-speed and wheel-acceleration limits apply;
 6. the true pose moves along the exact arc of the wheel travel (``arc_step``, where the paper
-   writes the Euler step of Eqs. 4-6; optional wheel slip), the encoders count pulses and
-   dead-reckoning updates the estimate with the paper's Eqs. 7-9;
+   writes the Euler step of Eqs. 4-6; optional wheel slip; with a command latency, two arcs:
+   the previous wheel speeds for the latency, then the new ones), the encoders count pulses
+   and dead-reckoning updates the estimate with the paper's Eqs. 7-9;
 7. the obstacles move to t + T_s (reactive pedestrians by a Social Force step that sees the
    robot, ``fuzzynav.sim.social``), contact is checked and the metrics accumulate; an episode ends
    on its first contact (unless ``end_on_collision`` is off, then contacts are counted) or when
@@ -21,7 +22,9 @@ This is the order "obstacles move, scan, perceive, ..." of the design with the o
 placed at the end of the previous period, so that contact is checked with robot and obstacles
 at the same instant. Ended episodes keep their place in the batch, frozen and masked. The
 controller sees the estimated pose and the scan only; ``oracle`` gives it the true pose and the
-true obstacles instead, for ablations.
+true obstacles instead, for ablations. ``RolloutConfig.randomize`` draws each scenario's lidar
+and drive from ranges (``fuzzynav.sim.randomize``): its noise levels and mount offset (step 1),
+acceleration limit (5), command latency, wheel slip and encoder miscounts (6).
 
 Shape letters: B episodes, R beams, K obstacle slots, W waypoints, T control periods.
 """
@@ -63,6 +66,7 @@ from fuzzynav.sim.metrics import (
 from fuzzynav.sim.noise import ScenarioNoise
 from fuzzynav.sim.obstacles import ObstacleState
 from fuzzynav.sim.perception import PerceptionParams, TrackState
+from fuzzynav.sim.randomize import RandomizeParams, Variation, draw_variation
 from fuzzynav.sim.social import SocialForceParams
 from fuzzynav.sim.world import Obstacles, World
 
@@ -129,6 +133,7 @@ class RolloutConfig:
     end_on_collision: bool = True  # False: keep driving and count contacts
     sensor_noise: bool = True  # lidar range noise and dropouts from the rng
     wheel_slip_std: float = 0.0  # relative std of ground travel vs wheel rotation [-]
+    randomize: RandomizeParams | None = None  # the robot drawn per scenario; None: nominal
     oracle: bool = False  # the policy sees the true pose and obstacles (ablations only)
     record: bool = False  # keep a Trajectory (for pictures; costs memory and time)
     backend: str | None = None  # "numpy", "numba" or None: automatic (fuzzynav.sim.backend)
@@ -141,6 +146,15 @@ class RolloutConfig:
             raise ValueError("rollout.wheel_slip_std must be >= 0")
         if self.backend not in (None, *BACKENDS):
             raise ValueError(f"rollout.backend must be one of {BACKENDS} or None")
+        latency = self.randomize.command_latency_s if self.randomize is not None else None
+        if latency is not None and latency[1] > self.robot.control_period_s:
+            raise ValueError(f"rollout.randomize.command_latency_s must be at most the control "
+                             f"period ({self.robot.control_period_s} s), got {latency[1]}")
+
+    @property
+    def randomized(self) -> bool:
+        """Some quantity is drawn per scenario (``randomize`` sets a range)."""
+        return self.randomize is not None and self.randomize.active
 
     @property
     def n_steps(self) -> int:
@@ -222,20 +236,34 @@ def init_state(config: RolloutConfig, world: World, kernels: Kernels | None = No
 
 
 def step(config: RolloutConfig, world: World, state: SimState, policy: Policy,
-         rng: np.random.Generator | ScenarioNoise, kernels: Kernels | None = None
-         ) -> tuple[SimState, Observation, Action]:
+         rng: np.random.Generator | ScenarioNoise, kernels: Kernels | None = None,
+         variation: Variation | None = None) -> tuple[SimState, Observation, Action]:
     """One control period (module docstring, steps 1-7). Pure apart from calling ``policy``.
     ``kernels``: the backend's (default: ``config.backend``'s, resolved here; :func:`rollout`
-    resolves it once)."""
+    resolves it once). ``variation``: the drawn robot of ``config.randomize``
+    (:func:`fuzzynav.sim.randomize.draw_variation`, which :func:`rollout` calls once); None
+    with a randomised config draws it here, from a ScenarioNoise only."""
     kernels = kernels or select_kernels(config.backend)
+    if variation is None and config.randomized:
+        if not isinstance(rng, ScenarioNoise):
+            raise ValueError("step: a randomised config needs its variation, or a ScenarioNoise "
+                             "to draw it from")
+        variation = draw_variation(config.randomize, rng, world.batch)
+    vary = variation or _NOMINAL
     robot, dt = config.robot, config.robot.control_period_s
+    b = world.batch
     t = state.k * dt
     running = state.running
     obs_now = state.obstacles
     angles = beam_angles(config.lidar)
-    ranges = kernels.sense(config.lidar, state.pose, angles, world.walls, world.wall_valid,
+    cast_pose = state.pose  # the lidar's: beams at the nominal angles + the mount offset
+    if vary.mount_offset_rad is not None:
+        cast_pose = state.pose.copy()
+        cast_pose[:, 2] += vary.per_episode(vary.mount_offset_rad, b)
+    ranges = kernels.sense(config.lidar, cast_pose, angles, world.walls, world.wall_valid,
                            obs_now.centre_xy, obs_now.radius_m, obs_now.active,
-                           rng if config.sensor_noise else None)  # 1. (B, R)
+                           rng if config.sensor_noise else None,
+                           _noise_levels(config, vary))  # 1. (B, R)
     seen_pose = state.pose if config.oracle else state.est_pose
     tracks, perceived = kernels.perceive(config.perception, state.tracks, ranges, angles,
                                          seen_pose, t)
@@ -257,14 +285,35 @@ def step(config: RolloutConfig, world: World, state: SimState, policy: Policy,
     )
     action = policy(obs)  # 4.
     command = np.where(driving[:, None], action.wheel_speeds_mps, 0.0)
-    wheels = limit_wheel_speeds(robot, command, state.wheel_speeds_mps)  # 5.
+    accel = (None if vary.wheel_accel_factor is None
+             else vary.per_episode(vary.wheel_accel_factor, b))
+    wheels = limit_wheel_speeds(robot, command, state.wheel_speeds_mps, accel)  # 5.
     wheels = np.where(driving[:, None], wheels, 0.0)  # ended episodes stand still
-    rotation = wheels * dt  # (B, 2) rim travel of each wheel [m]
-    ground = rotation
-    if config.wheel_slip_std > 0:
-        ground = rotation * (1.0 + config.wheel_slip_std * rng.standard_normal(rotation.shape))
-    pose = arc_step(state.pose, ground, robot.track_width_m)  # 6. exact, not Eqs. (4)-(6)
+    # (B, 2) rim travel of each wheel [m] of each part of the period: with a command latency
+    # the previous speeds hold for it (ended episodes stand still), then the new ones
+    if vary.command_latency_s is None:
+        parts = [wheels * dt]
+    else:
+        latency = vary.per_episode(vary.command_latency_s, b)[:, None]  # (B, 1) [s]
+        held = np.where(driving[:, None], state.wheel_speeds_mps, 0.0)
+        parts = [held * latency, wheels * (dt - latency)]
+    rotation = parts[0] if len(parts) == 1 else parts[0] + parts[1]  # (B, 2) [m]
+    slip = None  # (B, 2) ground travel / rim travel of each wheel this period [-]
+    if vary.wheel_slip_std is not None:
+        std = vary.per_episode(vary.wheel_slip_std, b)[:, None]
+        slip = 1.0 + std * rng.standard_normal(rotation.shape)
+    elif config.wheel_slip_std > 0:
+        slip = 1.0 + config.wheel_slip_std * rng.standard_normal(rotation.shape)
+    pose = state.pose
+    for part in parts:  # 6. exact arcs, not Eqs. (4)-(6)
+        pose = arc_step(pose, part if slip is None else part * slip, robot.track_width_m)
+    ground = rotation if slip is None else rotation * slip
     encoders, dticks = encoder_step(robot, state.encoders, rotation)
+    if vary.encoder_jitter_ticks is not None:  # miscounts: the count drifts from the rotation
+        std = vary.per_episode(vary.encoder_jitter_ticks, b)[:, None]  # (B, 1) [pulses]
+        miss = np.rint(std * rng.standard_normal(rotation.shape)).astype(np.int64)  # (B, 2)
+        dticks = dticks + miss
+        encoders = replace(encoders, ticks=encoders.ticks + miss)
     est_pose = dead_reckon(robot, state.est_pose, dticks)  # Eqs. (7)-(9)
     est_wheels = dticks * robot.metres_per_tick / dt
 
@@ -310,6 +359,21 @@ def step(config: RolloutConfig, world: World, state: SimState, policy: Policy,
     return new, obs, action
 
 
+_NOMINAL = Variation(None, None, None, None, None, None, None)  # nothing drawn
+
+
+def _noise_levels(config: RolloutConfig, vary: Variation
+                  ) -> tuple[np.ndarray, np.ndarray] | None:
+    """Each noise row's lidar range noise std [m] and dropout probability, each (rows,), where
+    either is drawn; None: the lidar's own levels."""
+    std, dropout = vary.range_noise_std_m, vary.dropout_prob
+    if std is None and dropout is None:
+        return None
+    rows = vary.rows
+    return (np.full(rows, config.lidar.range_noise_std_m) if std is None else std,
+            np.full(rows, config.lidar.dropout_prob) if dropout is None else dropout)
+
+
 def _delayed(obstacles: Obstacles, delay_s: np.ndarray) -> Obstacles:
     """The obstacles with their appearance put off by ``delay_s`` (B, K) [s]."""
     if not delay_s.any():
@@ -345,6 +409,7 @@ def rollout(world: World, policy: Policy, config: RolloutConfig | None = None,
     if not hasattr(rng, "standard_normal"):  # a Generator, or ScenarioNoise, passes through
         rng = np.random.default_rng(rng)
     kernels = select_kernels(config.backend)  # once per rollout, not per kernel call
+    variation = draw_variation(config.randomize, rng, world.batch) if config.randomized else None
     state = init_state(config, world, kernels)
     rec: dict[str, list] = {key: [] for key in ("pose", "est", "speed", "mode", "running",
                                                 "obs", "active", "perceived")}
@@ -362,7 +427,7 @@ def rollout(world: World, policy: Policy, config: RolloutConfig | None = None,
     for _ in range(config.n_steps):
         if not state.running.any():
             break
-        state, obs, _action = step(config, world, state, policy, rng, kernels)
+        state, obs, _action = step(config, world, state, policy, rng, kernels, variation)
         if config.record:
             keep(state)
             rec["mode"].append(state.mode)
