@@ -25,6 +25,7 @@ import yaml
 from fuzzynav.params import SearchRanges
 from fuzzynav.robot import LidarParams, RobotParams
 from fuzzynav.sim.perception import PerceptionParams
+from fuzzynav.sim.randomize import RandomizeParams
 from tuning._validate import (
     ConfigError,
     Named,
@@ -330,6 +331,19 @@ class SimulationConfig:
     sensor_noise: bool = True  # lidar range noise and dropouts (the lidar section's levels)
     wheel_slip_std: float = spec(0.0, ge=0.0)  # relative std of ground travel per wheel [-]
     perception: PerceptionParams = PerceptionParams()  # scan -> obstacle tracks
+    # Domain randomisation: ranges [low, high] from which each scenario draws its robot, from
+    # its own seed (the same for every candidate and process); null (or a range left out): the
+    # nominal value. Fields (declared, bounded and commented in fuzzynav/sim/randomize.py):
+    #   range_noise_std_m  lidar range noise std [m], replaces lidar.range_noise_std_m; >= 0
+    #   dropout_prob       lidar no-return probability [-], replaces lidar.dropout_prob; < 1
+    #   mount_offset_deg   lidar yaw on the robot [deg]: cast at nominal + offset, reported at
+    #                      the nominal angles; within +-10
+    #   wheel_slip_std     relative ground-travel std per wheel and period [-], replaces
+    #                      wheel_slip_std above; <= 0.5
+    #   encoder_jitter_ticks  std of each wheel's miscount per period [pulses], rounded; <= 100
+    #   wheel_accel_factor factor on robot.max_wheel_accel_mps2 [-]; in [0.01, 10]
+    #   command_latency_s  scan to command acting [s]; at most robot.control_period_s
+    randomize: RandomizeParams | None = None
 
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$")
@@ -392,6 +406,11 @@ class TuneConfig:
                     "drives them (give the generator the robot's radius)")
         if self.lidar.n_beams > MAX_BEAMS:
             raise ValueError(f"lidar.n_beams must be <= {MAX_BEAMS}, got {self.lidar.n_beams}")
+        latency = getattr(self.simulation.randomize, "command_latency_s", None)
+        if latency is not None and latency[1] > self.robot.control_period_s:
+            raise ValueError(f"simulation.randomize.command_latency_s must be at most "
+                             f"robot.control_period_s ({self.robot.control_period_s} s), got "
+                             f"high {latency[1]:g}")
         slots = self.simulation.perception.n_slots
         if slots > MAX_SLOTS:
             raise ValueError(f"simulation.perception.n_slots must be <= {MAX_SLOTS}, got {slots}")

@@ -43,6 +43,7 @@ def rollout_config(config: TuneConfig) -> RolloutConfig:
         goal_tolerance_m=sim.goal_tolerance_m,
         sensor_noise=sim.sensor_noise,
         wheel_slip_std=sim.wheel_slip_std,
+        randomize=sim.randomize,
     )
 
 

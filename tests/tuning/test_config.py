@@ -160,6 +160,43 @@ def test_every_shipped_config_loads(path: Path) -> None:
     assert config.scenarios.train.count % len(trained) == 0
 
 
+def test_the_randomized_warehouse_is_the_warehouse_plus_its_randomize_section() -> None:
+    pytest.importorskip("fuzzynav.sim.scenarios")
+    root = Path(__file__).parents[2] / "configs"
+    plain = yaml.safe_load((root / "warehouse.yaml").read_text())
+    randomized = yaml.safe_load((root / "warehouse-randomized.yaml").read_text())
+    section = randomized.pop("simulation")
+    assert randomized.pop("name") == "warehouse-randomized" and plain.pop("name") == "warehouse"
+    assert randomized == plain
+    assert set(section) == {"randomize"}  # the simulation otherwise as warehouse.yaml's
+    config = load_config(root / "warehouse-randomized.yaml")
+    assert config.simulation.randomize.active
+    assert load_config(root / "warehouse.yaml").simulation.randomize is None
+
+
+def test_randomize_ranges_round_trip_and_name_their_field(tmp_path: Path) -> None:
+    pytest.importorskip("fuzzynav.sim.scenarios")
+    ranges = {"range_noise_std_m": [0.0, 0.03], "mount_offset_deg": [-2, 2],
+              "command_latency_s": [0.0, 0.1]}
+    config = config_from_data(base_data(tmp_path, simulation={"randomize": ranges}))
+    assert config.simulation.randomize.mount_offset_deg == (-2.0, 2.0)
+    path = tmp_path / "resolved.yaml"
+    dump_config(config, path)
+    assert load_config(path) == config
+    for key, value, message in [
+        ("range_noise_std_m", [0.03, 0.0], r"^simulation\.randomize\.range_noise_std_m must be "
+         r"\[low, high\] with 0 <= low <= high <= 1, got \[0\.03, 0\]$"),
+        ("dropout_prob", [0.0, 1.0], r"^simulation\.randomize\.dropout_prob must be .* < 1"),
+        ("mount_offset_deg", [-20, 2], r"^simulation\.randomize\.mount_offset_deg must be"),
+        ("command_latency_s", [0.0, 0.5],
+         r"^simulation\.randomize\.command_latency_s must be at most robot\.control_period_s"),
+        ("wheel_slip_std", [0.1], r"^simulation\.randomize\.wheel_slip_std must be a list of 2"),
+        ("latency", [0, 1], r"^simulation\.randomize\.latency is not a known field"),
+    ]:
+        with pytest.raises(ConfigError, match=message):
+            config_from_data(base_data(tmp_path, simulation={"randomize": {key: value}}))
+
+
 def test_configs_load_without_the_heavy_dependencies() -> None:
     import subprocess
     import sys

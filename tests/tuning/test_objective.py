@@ -55,6 +55,24 @@ def test_one_and_two_processes_give_the_same_metrics(tmp_path):
         np.testing.assert_array_equal(a.metrics[name], b.metrics[name])
 
 
+def test_randomised_one_and_two_processes_give_the_same_metrics(tmp_path):
+    """Each scenario draws its robot from its own seed: the split over processes changes
+    nothing, and the draws do change the episodes."""
+    randomize = {"range_noise_std_m": [0.0, 0.03], "dropout_prob": [0.0, 0.05],
+                 "mount_offset_deg": [-2.0, 2.0], "wheel_slip_std": [0.0, 0.05],
+                 "encoder_jitter_ticks": [0.0, 1.0], "wheel_accel_factor": [0.5, 1.0],
+                 "command_latency_s": [0.0, 0.1]}
+    sim = {"max_time_s": 6.0, "randomize": randomize}
+    one = build_objective(_config(tmp_path, simulation=sim))
+    two = build_objective(_config(tmp_path, simulation=sim, n_jobs=2))
+    nominal = build_objective(_config(tmp_path))
+    X = np.vstack([one.x0, np.clip(one.x0 + 0.1, 0, 1), np.clip(one.x0 - 0.1, 0, 1)])
+    a, b, c = one.evaluate(X, seed=3), two.evaluate(X, seed=3), nominal.evaluate(X, seed=3)
+    for name in a.metrics:
+        np.testing.assert_array_equal(a.metrics[name], b.metrics[name])
+    assert not np.array_equal(a.metrics["path_ratio"], c.metrics["path_ratio"])
+
+
 def test_candidates_share_the_scenarios_and_their_noise(tmp_path):
     objective = build_objective(_config(tmp_path))
     X = np.vstack([objective.x0] * 3)
