@@ -70,3 +70,4 @@ simulation:
     encoder_jitter_ticks: [0.0, 1.0] # std of each wheel's miscount per period [pulses]
     wheel_accel_factor: [0.5, 1.0]   # times robot.max_wheel_accel_mps2
     command_latency_s: [0.0, 0.1]    # scan to command acting [s]
+    n_beams: [360, 720]              # lidar beams per revolution (nominal 400)

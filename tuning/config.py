@@ -343,6 +343,7 @@ class SimulationConfig:
     #   encoder_jitter_ticks  std of each wheel's miscount per period [pulses], rounded; <= 100
     #   wheel_accel_factor factor on robot.max_wheel_accel_mps2 [-]; in [0.01, 10]
     #   command_latency_s  scan to command acting [s]; at most robot.control_period_s
+    #   n_beams            lidar beams per revolution, whole numbers; replaces lidar.n_beams
     randomize: RandomizeParams | None = None
 
 
@@ -362,9 +363,15 @@ def batch_memory_bytes(config: TuneConfig) -> int:
     candidates = max(search.population, search.n_validate + len(search.mean_windows) + 2)
     scenarios = max(splits.train.count, splits.validation.count, splits.test.count)
     episodes = candidates * -(-scenarios // config.n_jobs)
-    per = (_BYTES_PER_BEAM * config.lidar.n_beams
+    per = (_BYTES_PER_BEAM * _most_beams(config)
            + _BYTES_PER_SLOT * config.simulation.perception.n_slots + _BYTES_PER_EPISODE)
     return episodes * per
+
+
+def _most_beams(config: TuneConfig) -> int:
+    """The most beams a scan of the config has: lidar.n_beams, or the drawn counts' high."""
+    drawn = getattr(config.simulation.randomize, "n_beams", None)
+    return config.lidar.n_beams if drawn is None else drawn[1]
 
 
 def _physical_memory_bytes() -> int | None:

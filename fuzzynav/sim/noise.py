@@ -119,6 +119,14 @@ class ScenarioNoise:
         return np.stack([draw(r, shape[1:], *(c[j] for c in columns))
                          for j, r in enumerate(self._rngs)])
 
+    def subset(self, scenarios: np.ndarray) -> ScenarioNoise:
+        """The noise of scenarios ``scenarios`` (indices) alone, for the same repeats: it draws
+        from their generators themselves, so their streams go on as if this one had drawn."""
+        part = ScenarioNoise([], self.repeats)
+        part.seeds = tuple(self.seeds[int(j)] for j in scenarios)
+        part._rngs = [self._rngs[int(j)] for j in scenarios]
+        return part
+
     def _draw(self, method: str, shape: tuple[int, ...]) -> np.ndarray:
         rows = self.per_scenario(lambda r, s: getattr(r, method)(s), shape)  # (S, ...)
         return np.tile(rows, (self.repeats,) + (1,) * (len(shape) - 1))

@@ -32,10 +32,12 @@ __all__ = ["RANDOMIZE_SPAWN_KEY", "RandomizeParams", "Variation", "draw_variatio
 RANDOMIZE_SPAWN_KEY = 0x52414E44
 
 
-def _ranged(lowest: float, highest: float, highest_open: bool = False) -> Any:
+def _ranged(lowest: float, highest: float, highest_open: bool = False,
+            integer: bool = False) -> Any:
     """A ``[low, high]`` field, None by default; ``lowest <= low <= high <= highest``
-    (``< highest`` with ``highest_open``)."""
-    return field(default=None, metadata={"bounds": (lowest, highest, highest_open)})
+    (``< highest`` with ``highest_open``), whole numbers with ``integer``."""
+    return field(default=None, metadata={"bounds": (lowest, highest, highest_open),
+                                         "integer": integer})
 
 
 @dataclass(frozen=True)
@@ -60,6 +62,9 @@ class RandomizeParams:
     # from the scan to its command acting [s]: in each control period the previous wheel
     # speeds hold for this long, then the new command's; at most the control period
     command_latency_s: tuple[float, float] | None = _ranged(0.0, 1.0)
+    # beams per revolution, a whole number in [low, high] (each equally likely); replaces
+    # lidar.n_beams. Scenarios of one beam count share their lidar and perception calls.
+    n_beams: tuple[int, int] | None = _ranged(4, 20_000, integer=True)
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -68,10 +73,13 @@ class RandomizeParams:
                 continue
             lowest, highest, open_ = f.metadata["bounds"]
             top = "<" if open_ else "<="
-            rule = (f"randomize.{f.name} must be [low, high] with {lowest:g} <= low <= high "
-                    f"{top} {highest:g}")
+            whole = "of whole numbers " if f.metadata["integer"] else ""
+            rule = (f"randomize.{f.name} must be [low, high] {whole}with {lowest:g} <= low "
+                    f"<= high {top} {highest:g}")
+            kinds = int if f.metadata["integer"] else int | float
             if not (isinstance(value, tuple | list) and len(value) == 2
-                    and all(isinstance(v, int | float) and math.isfinite(v) for v in value)):
+                    and all(isinstance(v, kinds) and not isinstance(v, bool)
+                            and math.isfinite(v) for v in value)):
                 raise ValueError(f"{rule}, got {value!r}")
             low, high = value
             if not (lowest <= low <= high and (high < highest if open_ else high <= highest)):
@@ -88,13 +96,14 @@ class Variation:
     """The drawn robot of each noise row: (S,) arrays for a ScenarioNoise (episode ``b`` takes
     row ``b % S``), (B,) for a plain Generator; None where the range is not set."""
 
-    range_noise_std_m: np.ndarray | None  # [m]
-    dropout_prob: np.ndarray | None  # [-]
-    mount_offset_rad: np.ndarray | None  # [rad]
-    wheel_slip_std: np.ndarray | None  # [-]
-    encoder_jitter_ticks: np.ndarray | None  # [pulses]
-    wheel_accel_factor: np.ndarray | None  # [-]
-    command_latency_s: np.ndarray | None  # [s]
+    range_noise_std_m: np.ndarray | None = None  # [m]
+    dropout_prob: np.ndarray | None = None  # [-]
+    mount_offset_rad: np.ndarray | None = None  # [rad]
+    wheel_slip_std: np.ndarray | None = None  # [-]
+    encoder_jitter_ticks: np.ndarray | None = None  # [pulses]
+    wheel_accel_factor: np.ndarray | None = None  # [-]
+    command_latency_s: np.ndarray | None = None  # [s]
+    n_beams: np.ndarray | None = None  # int64 beams per revolution
 
     @property
     def rows(self) -> int:
@@ -124,6 +133,12 @@ def draw_variation(params: RandomizeParams, rng: np.random.Generator | ScenarioN
     drawn = {}
     for i, name in enumerate(names):
         span = getattr(params, name)
-        drawn[name] = None if span is None else span[0] + u[:, i] * (span[1] - span[0])
+        if span is None:
+            drawn[name] = None
+        elif fields(RandomizeParams)[i].metadata["integer"]:  # each whole number alike
+            whole = span[0] + np.floor(u[:, i] * (span[1] - span[0] + 1))
+            drawn[name] = np.minimum(whole, span[1]).astype(np.int64)
+        else:
+            drawn[name] = span[0] + u[:, i] * (span[1] - span[0])
     offset = drawn.pop("mount_offset_deg")
     return Variation(**drawn, mount_offset_rad=None if offset is None else np.radians(offset))

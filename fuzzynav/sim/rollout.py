@@ -23,8 +23,8 @@ placed at the end of the previous period, so that contact is checked with robot 
 at the same instant. Ended episodes keep their place in the batch, frozen and masked. The
 controller sees the estimated pose and the scan only; ``oracle`` gives it the true pose and the
 true obstacles instead, for ablations. ``RolloutConfig.randomize`` draws each scenario's lidar
-and drive from ranges (``fuzzynav.sim.randomize``): its noise levels and mount offset (step 1),
-acceleration limit (5), command latency, wheel slip and encoder miscounts (6).
+and drive from ranges (``fuzzynav.sim.randomize``): its noise levels, mount offset and beam
+count (steps 1-2), acceleration limit (5), command latency, wheel slip and encoder miscounts (6).
 
 Shape letters: B episodes, R beams, K obstacle slots, W waypoints, T control periods.
 """
@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
@@ -102,8 +102,11 @@ class Observation:
     arrived: np.ndarray  # (B,) bool, the goal is reached (the episode ends now)
     running: np.ndarray  # (B,) bool, False for episodes that have already ended
     obstacles: ObstacleEstimates  # K perceived tracks (walls included as chains of circles)
-    ranges_m: np.ndarray  # (B, R) the scan, REP 117 conventions [m]
-    angles_rad: np.ndarray  # (R,) beam angles in the body frame [rad]
+    # (B, R) the scan, REP 117 conventions [m], and (R,) its beam angles in the body frame
+    # [rad]; with beam counts drawn per scenario (randomize.n_beams) both are (B, R_max), NaN
+    # past each episode's own beams
+    ranges_m: np.ndarray
+    angles_rad: np.ndarray
     prev_mode: np.ndarray  # (B,) int8, the mode of the previous step (MODE_TFLC at the start)
     true_pose: np.ndarray | None = None  # (B, 3), only with the oracle switch on
 
@@ -255,18 +258,23 @@ def step(config: RolloutConfig, world: World, state: SimState, policy: Policy,
     t = state.k * dt
     running = state.running
     obs_now = state.obstacles
-    angles = beam_angles(config.lidar)
     cast_pose = state.pose  # the lidar's: beams at the nominal angles + the mount offset
     if vary.mount_offset_rad is not None:
         cast_pose = state.pose.copy()
         cast_pose[:, 2] += vary.per_episode(vary.mount_offset_rad, b)
-    ranges = kernels.sense(config.lidar, cast_pose, angles, world.walls, world.wall_valid,
-                           obs_now.centre_xy, obs_now.radius_m, obs_now.active,
-                           rng if config.sensor_noise else None,
-                           _noise_levels(config, vary))  # 1. (B, R)
     seen_pose = state.pose if config.oracle else state.est_pose
-    tracks, perceived = kernels.perceive(config.perception, state.tracks, ranges, angles,
-                                         seen_pose, t)
+    levels = _noise_levels(config, vary)
+    noise = rng if config.sensor_noise else None
+    if vary.n_beams is None:
+        angles = beam_angles(config.lidar)
+        ranges = kernels.sense(config.lidar, cast_pose, angles, world.walls, world.wall_valid,
+                               obs_now.centre_xy, obs_now.radius_m, obs_now.active, noise,
+                               levels)  # 1. (B, R)
+        tracks, perceived = kernels.perceive(config.perception, state.tracks, ranges, angles,
+                                             seen_pose, t)  # 2.
+    else:  # 1.-2. for the episodes of each drawn beam count in turn
+        ranges, angles, tracks, perceived = _sense_and_perceive_by_beams(
+            config, world, state, cast_pose, seen_pose, t, noise, levels, vary, kernels)
     if config.oracle:
         perceived = _oracle_obstacles(obs_now, tracks)
     index, arrived = advance_waypoints(state.waypoint_index, seen_pose[:, :2], world.waypoints,
@@ -359,7 +367,51 @@ def step(config: RolloutConfig, world: World, state: SimState, policy: Policy,
     return new, obs, action
 
 
-_NOMINAL = Variation(None, None, None, None, None, None, None)  # nothing drawn
+_NOMINAL = Variation()  # nothing drawn
+
+
+def _sense_and_perceive_by_beams(
+    config: RolloutConfig, world: World, state: SimState, cast_pose: np.ndarray,
+    seen_pose: np.ndarray, t: float, noise: np.random.Generator | ScenarioNoise | None,
+    levels: tuple[np.ndarray, np.ndarray] | None, vary: Variation, kernels: Kernels,
+) -> tuple[np.ndarray, np.ndarray, TrackState, ObstacleEstimates]:
+    """Steps 1-2 where each noise row draws its beam count: the episodes of one count are
+    scanned and perceived together (a lidar of that count), in increasing order of the count,
+    and put back in their places. A ScenarioNoise's scenarios draw from their own generators
+    as they would alone. The scan comes back as (B, R_max) ranges and (B, R_max) angles, NaN
+    past each episode's own beams."""
+    b, obs = world.batch, state.obstacles
+    rows = vary.rows
+    counts = vary.n_beams  # (rows,)
+    width = int(counts.max())
+    ranges = np.full((b, width), np.nan)
+    angles = np.full((b, width), np.nan)
+    tracks = {f.name: getattr(state.tracks, f.name).copy() for f in fields(TrackState)}
+    perceived: dict[str, np.ndarray] = {}
+    for n_beams in np.unique(counts):
+        mine = np.flatnonzero(counts == n_beams)  # (g,) its noise rows
+        episodes = (np.arange(b // rows)[:, None] * rows + mine).ravel()  # repeat index outer
+        lidar = replace(config.lidar, n_beams=int(n_beams))
+        beams = beam_angles(lidar)
+        sub_noise = noise.subset(mine) if isinstance(noise, ScenarioNoise) else noise
+        sub_levels = None if levels is None else (levels[0][mine], levels[1][mine])
+        scan = kernels.sense(lidar, cast_pose[episodes], beams, world.walls[episodes],
+                             world.wall_valid[episodes], obs.centre_xy[episodes],
+                             obs.radius_m[episodes], obs.active[episodes], sub_noise,
+                             sub_levels)  # (g B / rows, n_beams)
+        part = TrackState(**{k: v[episodes] for k, v in tracks.items()})
+        new, seen = kernels.perceive(config.perception, part, scan, beams, seen_pose[episodes],
+                                     t)
+        ranges[episodes, :n_beams] = scan
+        angles[episodes, :n_beams] = beams
+        for f in fields(TrackState):
+            tracks[f.name][episodes] = getattr(new, f.name)
+        for f in fields(ObstacleEstimates):
+            value = getattr(seen, f.name)
+            if f.name not in perceived:
+                perceived[f.name] = np.zeros((b, *value.shape[1:]), value.dtype)
+            perceived[f.name][episodes] = value
+    return ranges, angles, TrackState(**tracks), ObstacleEstimates(**perceived)
 
 
 def _noise_levels(config: RolloutConfig, vary: Variation

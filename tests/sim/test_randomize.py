@@ -30,7 +30,7 @@ CONFIG = RolloutConfig(lidar=LidarParams(n_beams=R), perception=PerceptionParams
 EVERYTHING = RandomizeParams(range_noise_std_m=(0.0, 0.03), dropout_prob=(0.0, 0.05),
                              mount_offset_deg=(-2.0, 2.0), wheel_slip_std=(0.0, 0.05),
                              encoder_jitter_ticks=(0.0, 2.0), wheel_accel_factor=(0.5, 1.0),
-                             command_latency_s=(0.0, 0.1))
+                             command_latency_s=(0.0, 0.1), n_beams=(12, 24))
 
 
 def _room(batch: int = 1, heading_rad: float = 0.3) -> World:
@@ -68,7 +68,10 @@ def test_draws_lie_in_their_ranges_and_belong_to_the_scenario() -> None:
             values = np.degrees(values)
         assert values.shape == (3,)  # one per scenario, shared by the 4 candidates
         assert np.all((low <= values) & (values <= high)), f.name
-        assert len(set(values.tolist())) == 3, f.name  # the scenarios differ
+        if f.name == "n_beams":
+            assert values.dtype == np.int64
+        else:
+            assert len(set(values.tolist())) == 3, f.name  # the scenarios differ
     # scenario 13 draws the same robot whatever shares its batch, and however many repeat it
     alone = draw_variation(EVERYTHING, ScenarioNoise([13], 1), 1)
     swapped = draw_variation(EVERYTHING, ScenarioNoise([13, 11], 2), 4)
@@ -225,3 +228,36 @@ def test_both_backends_agree_with_everything_randomised() -> None:
     np.testing.assert_allclose(fast.trajectory.est_pose, ref.trajectory.est_pose, rtol=0,
                                atol=1e-9)
     assert np.array_equal(fast.final.end_reason, ref.final.end_reason)
+
+
+def test_drawn_beam_counts_are_whole_and_each_equally_likely() -> None:
+    seeds = np.arange(4000)
+    counts = draw_variation(RandomizeParams(n_beams=(360, 363)), ScenarioNoise(seeds, 1),
+                            len(seeds)).n_beams
+    assert set(counts.tolist()) == {360, 361, 362, 363}
+    assert np.all(np.abs(np.bincount(counts - 360) / len(seeds) - 0.25) < 0.03)
+
+
+def test_each_scenario_drives_its_beam_count_as_a_lidar_of_that_count_would() -> None:
+    """A batch whose scenarios draw different beam counts: each episode is, to the bit, the
+    nominal rollout of its scenario alone with a lidar of its count (same noise stream)."""
+    seeds = [51, 52, 53, 54, 55]
+    world = _room(len(seeds))
+    config = replace(CONFIG, sensor_noise=True, record=True,
+                     randomize=RandomizeParams(n_beams=(12, 24)))
+    counts = draw_variation(config.randomize, ScenarioNoise(seeds, 1), len(seeds)).n_beams
+    assert len(set(counts.tolist())) >= 3
+    result = rollout(world, _constant(0.3), config, ScenarioNoise(seeds, 1))
+    state = init_state(config, world)
+    _, obs, _ = step(config, world, state, _constant(0.0), ScenarioNoise(seeds, 1))
+    for j, (seed, n) in enumerate(zip(seeds, counts, strict=True)):
+        alone = replace(config, randomize=None, lidar=replace(config.lidar, n_beams=int(n)))
+        one = _room(1)
+        ref = rollout(one, _constant(0.3), alone, ScenarioNoise([seed], 1))
+        assert np.array_equal(result.trajectory.pose[j], ref.trajectory.pose[0])
+        assert np.array_equal(result.final.tracks.centre_xy[j], ref.final.tracks.centre_xy[0])
+        _, ref_obs, _ = step(alone, one, init_state(alone, one), _constant(0.0),
+                             ScenarioNoise([seed], 1))
+        assert np.array_equal(obs.ranges_m[j, :n], ref_obs.ranges_m[0])
+        assert np.array_equal(obs.angles_rad[j, :n], ref_obs.angles_rad)
+        assert np.isnan(obs.ranges_m[j, n:]).all() and np.isnan(obs.angles_rad[j, n:]).all()

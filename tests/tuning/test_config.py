@@ -192,6 +192,9 @@ def test_randomize_ranges_round_trip_and_name_their_field(tmp_path: Path) -> Non
          r"^simulation\.randomize\.command_latency_s must be at most robot\.control_period_s"),
         ("wheel_slip_std", [0.1], r"^simulation\.randomize\.wheel_slip_std must be a list of 2"),
         ("latency", [0, 1], r"^simulation\.randomize\.latency is not a known field"),
+        ("n_beams", [360.0, 720], r"^simulation\.randomize\.n_beams(\[0\])? must be an integer"),
+        ("n_beams", [720, 360], r"^simulation\.randomize\.n_beams must be \[low, high\] of "
+         r"whole numbers with 4 <= low"),
     ]:
         with pytest.raises(ConfigError, match=message):
             config_from_data(base_data(tmp_path, simulation={"randomize": {key: value}}))

@@ -61,7 +61,7 @@ def test_randomised_one_and_two_processes_give_the_same_metrics(tmp_path):
     randomize = {"range_noise_std_m": [0.0, 0.03], "dropout_prob": [0.0, 0.05],
                  "mount_offset_deg": [-2.0, 2.0], "wheel_slip_std": [0.0, 0.05],
                  "encoder_jitter_ticks": [0.0, 1.0], "wheel_accel_factor": [0.5, 1.0],
-                 "command_latency_s": [0.0, 0.1]}
+                 "command_latency_s": [0.0, 0.1], "n_beams": [60, 120]}
     sim = {"max_time_s": 6.0, "randomize": randomize}
     one = build_objective(_config(tmp_path, simulation=sim))
     two = build_objective(_config(tmp_path, simulation=sim, n_jobs=2))
