@@ -60,7 +60,7 @@ class TunedParam:
     """
 
     name: str  # the field's name everywhere
-    unit: str  # "m", "s", "rad" or "-"
+    unit: str  # "m", "s", "rad", "m/s" or "-"
     meaning: str  # one line, for the docs and the comments
     search: tuple[float, float]  # the default search range (low, high) [unit]
     paper: float  # the paper baseline's value [unit]
@@ -104,6 +104,10 @@ class NavigatorScalars:
                                (0.0, 3.0), 0.0, may_be_zero=True)
     brake_margin_m: float = _tuned("the brake's free travel stops this short of contact", "m",
                                  (0.0, 0.2), 0.0, may_be_zero=True)
+    evade_time_s: float = _tuned("evade when a mover would reach the robot standing still "
+                               "within this (0: never)", "s", (0.0, 3.0), 0.0, may_be_zero=True)
+    evade_speed_mps: float = _tuned("evading speed, forward or back, straight", "m/s",
+                                  (0.0, 0.5), 0.0, may_be_zero=True)
 
 
 NAVIGATOR_PARAMS: tuple[TunedParam, ...] = tuple(

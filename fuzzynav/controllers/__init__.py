@@ -3,6 +3,7 @@
 from fuzzynav.controllers.baseline import paper_baseline
 from fuzzynav.controllers.navigator import (
     MODE_ARRIVED,
+    MODE_EVADE,
     MODE_NAMES,
     MODE_OAFLC,
     MODE_STOP,
@@ -18,6 +19,7 @@ from fuzzynav.controllers.zones import hull_area, hull_contains, zone_radii
 
 __all__ = [
     "MODE_ARRIVED",
+    "MODE_EVADE",
     "MODE_NAMES",
     "MODE_OAFLC",
     "MODE_STOP",

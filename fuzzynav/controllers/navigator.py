@@ -21,6 +21,16 @@ the OAFLC the obstacle's bearing as it is:
   its disc would touch a perceived obstacle's, less ``brake_margin_m``. Only obstacles across
   its path count (|lateral| < R + R_p): one beside the path does not stop the robot next to it.
   The turning part of the command is kept, so the robot can still turn away while it slows.
+- Evasion. Braking is not enough when a person who does not see the robot walks into it after
+  it has stopped for them: a differential-drive robot cannot step aside, but it can drive on
+  or back away along its heading. If a perceived mover (``EVADE_MOVER_MPS`` or faster) would
+  touch the robot standing still within ``evade_time_s`` (0: never, the paper's), the robot
+  compares three straight motions, the command as it is, ``+evade_speed_mps`` and
+  ``-evade_speed_mps``: for each, the time of its first contact with ANY perceived obstacle
+  (movers at their estimated velocities, structure behind it included, so it never backs into
+  what the 360-degree scan shows), and drives the one that touches latest (ties keep the
+  command, then forward). Contact is the discs' first touch, solved exactly
+  (:func:`contact_time`); an obstacle the robot already overlaps counts only while they close.
 """
 
 from __future__ import annotations
@@ -38,7 +48,9 @@ from fuzzynav.params import NAVIGATOR_PARAMS, ControllerLimits, ControllerParams
 from fuzzynav.robot import RobotParams
 
 __all__ = [
+    "EVADE_MOVER_MPS",
     "MODE_ARRIVED",
+    "MODE_EVADE",
     "MODE_NAMES",
     "MODE_OAFLC",
     "MODE_STOP",
@@ -46,11 +58,13 @@ __all__ = [
     "FuzzyNavigator",
     "NavigatorInputs",
     "NavigatorOutput",
+    "contact_time",
 ]
 
-MODE_TFLC, MODE_OAFLC, MODE_ARRIVED, MODE_STOP = 0, 1, 2, 3
+MODE_TFLC, MODE_OAFLC, MODE_ARRIVED, MODE_STOP, MODE_EVADE = 0, 1, 2, 3, 4
 NEAR_FLOOR_M = 0.05  # clearances below this weigh as this in the blend [m]
-MODE_NAMES = ("TFLC", "OAFLC", "ARRIVED", "STOP")
+EVADE_MOVER_MPS = 0.1  # an obstacle this fast or faster is a mover the robot may evade [m/s]
+MODE_NAMES = ("TFLC", "OAFLC", "ARRIVED", "STOP", "EVADE")
 
 
 @dataclass(frozen=True)
@@ -83,8 +97,8 @@ class FuzzyNavigator(NavigatorScalars):
 
     The fuzzy systems and the tuned scalars (``NavigatorScalars``: gamma_m, horizon_s,
     pass_bias_m, pass_bearing_rad, obstacle_radius_m, swept_fraction, brake_time_s,
-    brake_margin_m) may carry a leading B axis (one candidate controller per episode) or none
-    (one controller for the whole batch).
+    brake_margin_m, evade_time_s, evade_speed_mps) may carry a leading B axis (one candidate
+    controller per episode) or none (one controller for the whole batch).
     """
 
     tflc: FuzzySystem
@@ -203,6 +217,40 @@ class FuzzyNavigator(NavigatorScalars):
         forward = np.minimum(forward, cap)
         return np.stack([forward - turn, forward + turn], axis=1)
 
+    def _evade(self, wheels: np.ndarray, pose: np.ndarray,
+               obstacles: ObstacleEstimates) -> tuple[np.ndarray, np.ndarray]:
+        """(B, 2) wheel speeds with evasion (module docstring), and (B,) bool: the episode
+        evades (its wheels are then one straight speed)."""
+        t_e = np.asarray(self.evade_time_s, dtype=float)
+        batch = wheels.shape[0]
+        if not np.any(t_e > 0):
+            return wheels, np.zeros(batch, bool)
+        s_e = np.broadcast_to(np.asarray(self.evade_speed_mps, dtype=float), (batch,))
+        c, s = np.cos(pose[:, 2])[:, None], np.sin(pose[:, 2])[:, None]  # (B, 1)
+        rx = obstacles.centre_xy[..., 0] - pose[:, None, 0]  # (B, K) [m]
+        ry = obstacles.centre_xy[..., 1] - pose[:, None, 1]
+        along, across = c * rx + s * ry, c * ry - s * rx  # body frame [m]
+        ux, uy = obstacles.velocity_xy[..., 0], obstacles.velocity_xy[..., 1]  # (B, K) [m/s]
+        u_along, u_across = c * ux + s * uy, c * uy - s * ux
+        reach = obstacles.radius_m + self.robot_radius_m  # (B, K) [m]
+        mover = obstacles.valid & (np.sqrt(ux * ux + uy * uy) >= EVADE_MOVER_MPS)
+        t_still = np.where(mover, contact_time(along, across, u_along, u_across, reach), np.inf)
+        t_e = np.broadcast_to(t_e, (batch,))
+        threat = t_still.min(axis=1) < t_e  # (B,) a mover reaches the robot standing still
+        forward = 0.5 * (wheels[:, 0] + wheels[:, 1])
+        speeds = np.stack([forward, s_e, -s_e], axis=1)  # (B, 3) the straight motions [m/s]
+        first = np.where(  # (B, 3, K) -> (B, 3)
+            obstacles.valid[:, None, :],
+            contact_time(along[:, None], across[:, None], u_along[:, None] - speeds[..., None],
+                         u_across[:, None], reach[:, None]),
+            np.inf,
+        ).min(axis=2)
+        best = np.argmax(np.minimum(first, t_e[:, None]), axis=1)  # of equals the first: the
+        # command, then forward
+        evade = threat & (best > 0)
+        v = speeds[np.arange(batch), best]
+        return np.where(evade[:, None], v[:, None], wheels), evade
+
     def step(
         self,
         pose: np.ndarray,
@@ -233,8 +281,10 @@ class FuzzyNavigator(NavigatorScalars):
             norm = fed.weight.sum(axis=1, keepdims=True)
             wheels = np.where(engaged[:, None], total / np.where(norm > 0, norm, 1.0), wheels)
         wheels = self._brake(wheels, obstacles, along, lateral)
+        wheels, evade = self._evade(wheels, pose, obstacles)
         wheels = np.where(arrived[:, None], 0.0, wheels)
-        mode = np.where(arrived, MODE_ARRIVED, np.where(engaged, MODE_OAFLC, MODE_TFLC))
+        mode = np.where(arrived, MODE_ARRIVED, np.where(
+            evade, MODE_EVADE, np.where(engaged, MODE_OAFLC, MODE_TFLC)))
         return NavigatorOutput(
             wheels, mode.astype(np.int8), fed.obstacle, fed.in_safe_zone, fed.in_avoiding_zone
         )
@@ -243,3 +293,20 @@ class FuzzyNavigator(NavigatorScalars):
 def _body_frame(pose: np.ndarray, obstacles: ObstacleEstimates) -> tuple[np.ndarray, np.ndarray]:
     """(B, K) each obstacle centre's distance along the heading and |across| it [m]."""
     return along_lateral(obstacles.centre_xy, pose[:, None, :2], pose[:, None, 2])
+
+
+def contact_time(along: np.ndarray, across: np.ndarray, w_along: np.ndarray,
+                 w_across: np.ndarray, reach: np.ndarray) -> np.ndarray:
+    """When two discs first touch: an obstacle at (along, across) from the robot [m], moving
+    relative to it at (w_along, w_across) [m/s], touches at centre distance ``reach`` [m].
+
+    The least root of |p + w t| = reach, t >= 0 (``inf``: never; 0: they overlap and close).
+    Written as q0 / (-q1 + sqrt(q1^2 - q2 q0)), which does not cancel as the textbook root does.
+    """
+    q0 = along * along + across * across - reach * reach  # > 0: apart
+    q1 = along * w_along + across * w_across  # < 0: closing
+    q2 = w_along * w_along + w_across * w_across
+    disc = q1 * q1 - q2 * q0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(q0 <= 0.0, 0.0, q0 / (np.sqrt(np.maximum(disc, 0.0)) - q1))
+    return np.where((q1 < 0.0) & (disc >= 0.0), t, np.inf)

@@ -35,7 +35,7 @@ from fuzzynav.sim.world import World  # noqa: E402
 
 __all__ = ["animate_episode", "plot_episode", "zone_outlines"]
 
-_MODE_COLOURS = {0: "tab:blue", 1: "tab:red", 2: "tab:green", 3: "tab:gray"}
+_MODE_COLOURS = {0: "tab:blue", 1: "tab:red", 2: "tab:green", 3: "tab:gray", 4: "tab:orange"}
 # the zones' colours are none of the modes' (ARRIVED is green, OAFLC red)
 _SAFE_ZONE = {"color": "tab:cyan", "lw": 0.9, "alpha": 0.9}  # Eq. (12)
 _AVOID_ZONE = {"color": "tab:brown", "lw": 0.9, "ls": "--", "alpha": 0.9}  # Eq. (14)

@@ -4,7 +4,7 @@ The numpy navigator (``fuzzynav.controllers.navigator``) is the reference and th
 runs; it evaluates the batch with a few dozen whole-array operations a step, whose fixed cost
 (~1 ms a step, whatever the batch) is most of a tuning step's cost that does not shrink when the
 batch is split over processes. Here the same step is one pass over the episodes: zones, the
-OAFLC of every obstacle in both zones, TFLC, the blend and the brake, in cache and without
+OAFLC of every obstacle in both zones, TFLC, the blend, the brake and evasion, in cache and without
 temporaries. ``tests/sim/test_numba_navigator.py`` asserts that the two agree to 1e-12 on random
 scenes and over whole rollouts.
 
@@ -24,7 +24,9 @@ import numba
 import numpy as np
 
 from fuzzynav.controllers.navigator import (
+    EVADE_MOVER_MPS,
     MODE_ARRIVED,
+    MODE_EVADE,
     MODE_OAFLC,
     MODE_TFLC,
     NEAR_FLOOR_M,
@@ -38,8 +40,7 @@ from fuzzynav.params import NAVIGATOR_PARAMS
 
 __all__ = ["PackedNavigator", "pack", "step"]
 
-_BRAKE_TIME = [p.name for p in NAVIGATOR_PARAMS].index("brake_time_s")  # its zone column
-
+_COLUMN = {p.name: i for i, p in enumerate(NAVIGATOR_PARAMS)}  # name -> its zone column
 
 
 @dataclass(frozen=True)
@@ -70,10 +71,11 @@ class PackedSystem:
 class PackedNavigator:
     tflc: PackedSystem
     oaflc: PackedSystem
-    zone: np.ndarray  # (P, 8) the tuned scalars in fuzzynav.params.NAVIGATOR_PARAMS' order
+    zone: np.ndarray  # (P, Z) the tuned scalars in fuzzynav.params.NAVIGATOR_PARAMS' order
     obstacle_speed_max_mps: float
     robot_radius_m: float
     any_brake: bool  # some row brakes: every row's wheels are then recomposed, as the reference
+    any_evade: bool  # some row evades: evasion is then tested in every row
 
 
 def _pack_system(system: FuzzySystem) -> PackedSystem:
@@ -118,14 +120,15 @@ def pack(navigator: FuzzyNavigator) -> PackedNavigator:
     values = [np.atleast_1d(np.asarray(getattr(navigator, p.name), dtype=float))
               for p in NAVIGATOR_PARAMS]
     rows = max(v.shape[0] for v in values)
-    zone = np.stack([np.broadcast_to(v, (rows,)) for v in values], axis=1)  # (P, 8)
+    zone = np.stack([np.broadcast_to(v, (rows,)) for v in values], axis=1)  # (P, Z)
     return PackedNavigator(
         tflc=_pack_system(navigator.tflc),
         oaflc=_pack_system(navigator.oaflc),
         zone=np.ascontiguousarray(zone),
         obstacle_speed_max_mps=float(navigator.obstacle_speed_max_mps),
         robot_radius_m=float(navigator.robot_radius_m),
-        any_brake=bool((zone[:, _BRAKE_TIME] > 0).any()),
+        any_brake=bool((zone[:, _COLUMN["brake_time_s"]] > 0).any()),
+        any_evade=bool((zone[:, _COLUMN["evade_time_s"]] > 0).any()),
     )
 
 
@@ -148,8 +151,9 @@ def step(packed: PackedNavigator, pose: np.ndarray, speed_mps: np.ndarray,
     _step(c(pose, f64), c(speed_mps, f64), c(target_xy, f64), c(arrived, np.bool_),
           c(obstacles.centre_xy, f64), c(obstacles.radius_m, f64), c(obstacles.velocity_xy, f64),
           c(obstacles.valid, np.bool_), packed.zone, packed.obstacle_speed_max_mps,
-          packed.robot_radius_m, float(STATIC_SPEED_MPS), packed.any_brake, t.arrays(),
-          o.arrays(), MODE_TFLC, MODE_OAFLC, MODE_ARRIVED, wheels, mode, bad)
+          packed.robot_radius_m, float(STATIC_SPEED_MPS), packed.any_brake, packed.any_evade,
+          t.arrays(), o.arrays(), MODE_TFLC, MODE_OAFLC, MODE_ARRIVED, MODE_EVADE, wheels, mode,
+          bad)
     if bad[0] >= 0:
         system, k = (t, bad[1]) if bad[1] < len(t.input_names) else (o, bad[1] - len(t.input_names))
         raise ValueError(f"{system.name}: input {system.input_names[k]!r} is not finite "
@@ -263,10 +267,56 @@ def _hull_contains(along, lateral, r1, x, r2) -> bool:
     return math.sqrt(da * da + lateral * lateral) - (r1 + lam * d) <= 0.0
 
 
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _contact_time(along, across, w_along, w_across, reach) -> float:
+    """``fuzzynav.controllers.navigator.contact_time`` of one pair."""
+    q0 = along * along + across * across - reach * reach
+    q1 = along * w_along + across * w_across
+    q2 = w_along * w_along + w_across * w_across
+    disc = q1 * q1 - q2 * q0
+    if not (q1 < 0.0 and disc >= 0.0):
+        return math.inf
+    return 0.0 if q0 <= 0.0 else q0 / (math.sqrt(max(disc, 0.0)) - q1)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _evade_speed(b, px, py, cos_h, sin_h, forward, t_e, s_e, centre, radius_k, velocity,
+                 valid, robot_radius) -> float:
+    """``FuzzyNavigator._evade`` of episode b: the straight speed to evade at, or NaN (keep
+    the command)."""
+    k_slots = valid.shape[1]
+    t_still = math.inf
+    first_fwd = first_plus = first_minus = math.inf
+    for k in range(k_slots):
+        if not valid[b, k]:
+            continue
+        rx, ry = centre[b, k, 0] - px, centre[b, k, 1] - py
+        along, across = cos_h * rx + sin_h * ry, cos_h * ry - sin_h * rx
+        ux, uy = velocity[b, k, 0], velocity[b, k, 1]
+        u_along, u_across = cos_h * ux + sin_h * uy, cos_h * uy - sin_h * ux
+        reach = radius_k[b, k] + robot_radius
+        if math.sqrt(ux * ux + uy * uy) >= EVADE_MOVER_MPS:
+            t_still = min(t_still, _contact_time(along, across, u_along, u_across, reach))
+        first_fwd = min(first_fwd, _contact_time(along, across, u_along - forward, u_across,
+                                                 reach))
+        first_plus = min(first_plus, _contact_time(along, across, u_along - s_e, u_across,
+                                                   reach))
+        first_minus = min(first_minus, _contact_time(along, across, u_along + s_e, u_across,
+                                                     reach))
+    if not t_still < t_e:
+        return math.nan
+    best, speed = min(first_fwd, t_e), math.nan
+    if min(first_plus, t_e) > best:
+        best, speed = min(first_plus, t_e), s_e
+    if min(first_minus, t_e) > best:
+        speed = -s_e
+    return speed
+
+
 @numba.njit(cache=True, error_model="numpy")
 def _step(pose, speed, target, arrived, centre, radius_k, velocity, valid, zone, v_omax,
-          robot_radius, static_speed, any_brake, tflc, oaflc, mode_tflc, mode_oaflc,
-          mode_arrived, wheels, mode, bad):
+          robot_radius, static_speed, any_brake, any_evade, tflc, oaflc, mode_tflc, mode_oaflc,
+          mode_arrived, mode_evade, wheels, mode, bad):
     batch, k_slots = valid.shape
     z_rows = zone.shape[0]
     n_t_in = tflc[0].shape[0]
@@ -278,6 +328,7 @@ def _step(pose, speed, target, arrived, centre, radius_k, velocity, valid, zone,
         # NAVIGATOR_PARAMS' order (pack); tests/sim/test_numba_navigator.py holds the two to it
         gamma, horizon, bias, least = z[0], z[1], z[2], z[3]
         r_o, kappa, brake, margin = z[4], z[5], z[6], z[7]
+        t_evade, s_evade = z[8], z[9]
         px, py, heading = pose[b, 0], pose[b, 1], pose[b, 2]
         cos_h, sin_h = math.cos(heading), math.sin(heading)
         robot_speed = max(speed[b], 0.0)
@@ -349,9 +400,16 @@ def _step(pose, speed, target, arrived, centre, radius_k, velocity, valid, zone,
             forward = min(0.5 * (left + right), cap)
             turn = 0.5 * (right - left)
             left, right = forward - turn, forward + turn
+        evading = math.nan
+        if any_evade and t_evade > 0:  # straight on, or back, when a mover would hit
+            evading = _evade_speed(b, px, py, cos_h, sin_h, 0.5 * (left + right), t_evade,
+                                   s_evade, centre, radius_k, velocity, valid, robot_radius)
         if arrived[b]:
             wheels[b, 0] = wheels[b, 1] = 0.0
             mode[b] = mode_arrived
+        elif not math.isnan(evading):
+            wheels[b, 0] = wheels[b, 1] = evading
+            mode[b] = mode_evade
         else:
             wheels[b, 0], wheels[b, 1] = left, right
             mode[b] = mode_oaflc if engaged else mode_tflc

@@ -137,3 +137,17 @@ def test_navigator_policy_rejects_an_unknown_backend():
     nav = FuzzyNavigator.from_params(paper_baseline(), CODEC.limits)
     with pytest.raises(ValueError, match="backend must be one of"):
         navigator_policy(nav, "cuda")
+
+
+@needs_numba
+def test_evasion_equals_numpy():
+    """Evasion on in every row, off in some, in scenes where movers come close."""
+    from fuzzynav.controllers import MODE_EVADE
+
+    rng = np.random.default_rng(4)
+    u = rng.uniform(size=(16, CODEC.dim))
+    nav = FuzzyNavigator.from_params(CODEC.decode(u), CODEC.limits)
+    on = replace(nav, evade_time_s=np.full(16, 2.5), evade_speed_mps=rng.uniform(0, 0.5, 16))
+    assert MODE_EVADE in _assert_same_step(on, rng, b=16, k=4, trials=20)
+    some = np.where(np.arange(16) % 2 == 0, 0.0, np.asarray(on.evade_time_s))
+    _assert_same_step(replace(on, evade_time_s=some), rng, b=16, k=4)

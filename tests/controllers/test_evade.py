@@ -1,0 +1,166 @@
+"""Evasion: when a mover would reach the robot standing still, the robot drives straight on or
+backs away, whichever touches anything latest (``FuzzyNavigator._evade``).
+
+The robot stands at the origin heading +x (radius 0.2 m); obstacles are discs of 0.25 m, so
+contact is at a centre distance of 0.45 m.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from fuzzynav.controllers import MODE_EVADE, MODE_OAFLC, MODE_TFLC, FuzzyNavigator, paper_baseline
+from fuzzynav.controllers.navigator import EVADE_MOVER_MPS, contact_time
+from fuzzynav.params import ParamCodec
+from tests.controllers.test_navigator import _obstacles, _random_scene
+
+LIMITS = ParamCodec().limits
+POSE = np.array([[0.0, 0.0, 0.0]])
+STILL = np.array([0.0])
+TARGET = np.array([[5.0, 0.0]])
+NOT_ARRIVED = np.array([False])
+RADIUS = 0.25  # [m]
+
+
+def _evading(time_s: float = 2.0, speed_mps: float = 0.3, brake_s: float = 1.0):
+    params = dataclasses.replace(paper_baseline(), evade_time_s=np.array(time_s),
+                                 evade_speed_mps=np.array(speed_mps),
+                                 brake_time_s=np.array(brake_s))
+    return FuzzyNavigator.from_params(params, LIMITS)
+
+
+def _contact_by_marching(p, w, reach, horizon_s=50.0, dt=1e-4) -> float:
+    """The first t on a grid of dt with |p + w t| <= reach, or inf (the plain reference)."""
+    t = np.arange(0.0, horizon_s, dt)
+    d = np.hypot(p[0] + w[0] * t, p[1] + w[1] * t)
+    touching = np.flatnonzero(d <= reach)
+    if not len(touching):
+        return math.inf
+    i = touching[0]
+    if i == 0 and np.hypot(p[0] + w[0] * dt, p[1] + w[1] * dt) >= d[0]:
+        return math.inf  # overlapping but opening: no new contact
+    return float(t[i])
+
+
+def test_contact_time_equals_marching_along_the_relative_motion() -> None:
+    rng = np.random.default_rng(0)
+    hits = 0
+    for _ in range(300):
+        p = rng.uniform(-3, 3, 2)
+        w = rng.uniform(-1, 1, 2)
+        reach = rng.uniform(0.2, 1.0)
+        exact = float(contact_time(p[0], p[1], w[0], w[1], reach))
+        marched = _contact_by_marching(p, w, reach)
+        if math.isinf(marched):
+            assert math.isinf(exact) or exact > 50.0 - 1e-3, (p, w, reach)
+        else:
+            assert abs(exact - marched) <= 2e-4, (p, w, reach, exact, marched)
+            hits += 1
+    assert 20 < hits < 280  # both outcomes were exercised
+
+
+def test_contact_time_of_overlapping_discs_is_zero_while_closing_and_never_while_opening():
+    assert contact_time(0.3, 0.0, -0.1, 0.0, 0.45) == 0.0
+    assert math.isinf(contact_time(0.3, 0.0, 0.1, 0.0, 0.45))
+
+
+def test_a_person_crossing_into_the_stopped_robot_is_evaded_backwards() -> None:
+    """A walker 1.5 m to the left, coming at 1 m/s straight at the robot's side, would hit a
+    robot standing still after (1.5 - 0.45) / 1 = 1.05 s < 2 s. With the way ahead free the
+    navigator's own command (full speed toward the target) already gets out of its path: it is
+    kept. With a box 0.7 m ahead the brake holds the robot to 0.25 m/s, which meets the box
+    first; backing at 0.4 m/s clears both (the walker passes 0.56 m from the robot's centre):
+    the robot backs up."""
+    walker = ([0.0, 1.5], [0.0, -1.0])
+    free = _obstacles([walker[0]], [walker[1]], radius=RADIUS)
+    out = _evading(speed_mps=0.4).step(POSE, STILL, TARGET, NOT_ARRIVED, free)
+    ref = _evading(time_s=0.0).step(POSE, STILL, TARGET, NOT_ARRIVED, free)
+    assert out.mode[0] != MODE_EVADE
+    np.testing.assert_array_equal(out.wheel_speeds_mps, ref.wheel_speeds_mps)
+    box_ahead = _obstacles([walker[0], [0.7, 0.0]], [walker[1], [0.0, 0.0]], radius=RADIUS)
+    out = _evading(speed_mps=0.4).step(POSE, STILL, TARGET, NOT_ARRIVED, box_ahead)
+    assert out.mode[0] == MODE_EVADE
+    np.testing.assert_allclose(out.wheel_speeds_mps, [[-0.4, -0.4]])
+
+
+def test_the_robot_never_backs_into_what_is_behind_it() -> None:
+    """A walker coming head-on and a wall piece 0.6 m behind: backing would touch the wall in
+    (0.6 - 0.45) / 0.3 = 0.5 s, before the walker (who reaches a robot standing still after
+    (2 - 0.45) / 1 = 1.55 s) and later than its command (toward the target, faster than 0.3
+    m/s) or forward at 0.3 m/s (1.55 / 1.3 = 1.19 s): the robot slows to 0.3 m/s, the latest
+    contact, and does not back up."""
+    obs = _obstacles([[2.0, 0.0], [-0.6, 0.0]], [[-1.0, 0.0], [0.0, 0.0]], radius=RADIUS)
+    command = _evading(time_s=0.0).step(POSE, STILL, TARGET, NOT_ARRIVED, obs)
+    assert command.wheel_speeds_mps.mean() > 0.3
+    out = _evading().step(POSE, STILL, TARGET, NOT_ARRIVED, obs)
+    assert out.mode[0] == MODE_EVADE
+    np.testing.assert_allclose(out.wheel_speeds_mps, [[0.3, 0.3]])
+    # without the wall, backing away delays the contact past 2 s: the robot backs up
+    alone = _obstacles([[2.0, 0.0]], [[-1.0, 0.0]], radius=RADIUS)
+    out = _evading().step(POSE, STILL, TARGET, NOT_ARRIVED, alone)
+    assert out.mode[0] == MODE_EVADE
+    np.testing.assert_allclose(out.wheel_speeds_mps, [[-0.3, -0.3]])
+
+
+def test_no_evasion_when_off_far_static_or_slow() -> None:
+    """evade_time_s = 0 (the paper's), a mover that would arrive after evade_time_s, a static
+    box the robot stands next to, and one slower than EVADE_MOVER_MPS: the navigator's command."""
+    walker = _obstacles([[0.0, 1.5]], [[0.0, -1.0]], radius=RADIUS)
+    far = _obstacles([[0.0, 4.0]], [[0.0, -1.0]], radius=RADIUS)
+    still_box = _obstacles([[0.5, 0.0]], [[0.0, 0.0]], radius=RADIUS)
+    creeping = _obstacles([[0.0, 0.5]], [[0.0, -0.9 * EVADE_MOVER_MPS]], radius=RADIUS)
+    plain = _evading(time_s=0.0)
+    for nav, obs in ((plain, walker), (_evading(), far), (_evading(), still_box),
+                     (_evading(), creeping)):
+        out = nav.step(POSE, STILL, TARGET, NOT_ARRIVED, obs)
+        ref = _evading(time_s=0.0).step(POSE, STILL, TARGET, NOT_ARRIVED, obs)
+        assert out.mode[0] in (MODE_TFLC, MODE_OAFLC)
+        np.testing.assert_array_equal(out.wheel_speeds_mps, ref.wheel_speeds_mps)
+
+
+def test_evasion_equals_a_scalar_reference_on_random_scenes() -> None:
+    """Random poses, obstacles and commands, worked out one episode and one obstacle at a time:
+    the threat test, the three straight motions and the latest first contact."""
+    rng = np.random.default_rng(5)
+    time_s, speed_mps = 2.5, 0.25
+    nav, plain = _evading(time_s, speed_mps), _evading(0.0, speed_mps)
+    evaded = 0
+    for _ in range(40):
+        pose, _, target, _, obs = _random_scene(rng, 4, 5)
+        speed = rng.uniform(0.0, 0.2, 4)
+        arrived = np.zeros(4, bool)
+        base = plain.step(pose, speed, target, arrived, obs).wheel_speeds_mps
+        out = nav.step(pose, speed, target, arrived, obs)
+        for i in range(4):
+            x, y, th = pose[i]
+            c, s = math.cos(th), math.sin(th)
+            forward = base[i].mean()
+            candidates = [forward, speed_mps, -speed_mps]
+            first = [math.inf] * 3
+            still = math.inf
+            for k in range(obs.valid.shape[1]):
+                if not obs.valid[i, k]:
+                    continue
+                dx, dy = obs.centre_xy[i, k] - (x, y)
+                ux, uy = obs.velocity_xy[i, k]
+                p = (c * dx + s * dy, c * dy - s * dx)
+                u = (c * ux + s * uy, c * uy - s * ux)
+                reach = obs.radius_m[i, k] + 0.2
+                if math.hypot(ux, uy) >= EVADE_MOVER_MPS:
+                    still = min(still, float(contact_time(*p, *u, reach)))
+                for j, v in enumerate(candidates):
+                    first[j] = min(first[j], float(contact_time(p[0], p[1], u[0] - v, u[1],
+                                                                reach)))
+            scores = [min(f, time_s) for f in first]
+            best = max(range(3), key=lambda j: (scores[j], -j))
+            if still < time_s and best > 0:
+                evaded += 1
+                assert out.mode[i] == MODE_EVADE
+                np.testing.assert_allclose(out.wheel_speeds_mps[i], [candidates[best]] * 2)
+            else:
+                assert out.mode[i] != MODE_EVADE
+                np.testing.assert_allclose(out.wheel_speeds_mps[i], base[i], atol=1e-12)
+    assert evaded > 5  # evasion was exercised
