@@ -68,7 +68,7 @@ class Command:
     v_right: float  # right wheel speed [m/s]
     v: float  # forward speed of the body [m/s]
     omega: float  # turn rate, counter-clockwise [rad/s]
-    mode: str  # "TFLC", "OAFLC", "ARRIVED" or "STOP"
+    mode: str  # "TFLC", "OAFLC", "EVADE", "ARRIVED" or "STOP"
     arrived: bool  # the goal is reached
     pose: tuple[float, float, float]  # the pose the step used, x [m], y [m], theta [rad]
     target_index: int  # the waypoint being steered to

@@ -62,7 +62,7 @@ class StepRecord:
     speed_mps: float  # the forward speed estimate V_p [m/s]
     v_left_mps: float  # the commanded wheel speeds [m/s]
     v_right_mps: float
-    mode: str  # TFLC, OAFLC, ARRIVED or STOP
+    mode: str  # TFLC, OAFLC, EVADE, ARRIVED or STOP
     tracks: Sequence[tuple[float, float, float]] = ()  # perceived (x, y, radius) [m]
     true_pose: tuple[float, float, float] | None = None  # the simulator's or emulator's
     true_obstacles: Sequence[tuple[float, float, float]] = ()  # (x, y, radius) [m]

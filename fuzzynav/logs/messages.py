@@ -18,7 +18,7 @@ topic                    type                             what
 ``/ground_truth/odom``   nav_msgs/msg/Odometry            the true pose (simulator, emulator)
 ``/cmd_vel``             geometry_msgs/msg/Twist          the command: v [m/s], omega [rad/s]
 ``/wheel_cmd``           std_msgs/msg/Float64MultiArray   the command: ``[v_left, v_right]`` [m/s]
-``/fuzzynav/mode``       std_msgs/msg/String              TFLC, OAFLC, ARRIVED or STOP
+``/fuzzynav/mode``       std_msgs/msg/String              TFLC, OAFLC, EVADE, ARRIVED or STOP
 ``/fuzzynav/obstacles``  visualization_msgs/msg/...Array  perceived tracks (and true obstacles)
 ``/fuzzynav/zones``      visualization_msgs/msg/...Array  the safe zone (Eqs. 10-12)
 ``/fuzzynav/route``      nav_msgs/msg/Path                the waypoints; the last is the goal
