@@ -237,6 +237,8 @@ class FuzzyNavigator(NavigatorScalars):
         t_still = np.where(mover, contact_time(along, across, u_along, u_across, reach), np.inf)
         t_e = np.broadcast_to(t_e, (batch,))
         threat = t_still.min(axis=1) < t_e  # (B,) a mover reaches the robot standing still
+        if not threat.any():
+            return wheels, threat
         forward = 0.5 * (wheels[:, 0] + wheels[:, 1])
         speeds = np.stack([forward, s_e, -s_e], axis=1)  # (B, 3) the straight motions [m/s]
         first = np.where(  # (B, 3, K) -> (B, 3)
@@ -307,6 +309,7 @@ def contact_time(along: np.ndarray, across: np.ndarray, w_along: np.ndarray,
     q1 = along * w_along + across * w_across  # < 0: closing
     q2 = w_along * w_along + w_across * w_across
     disc = q1 * q1 - q2 * q0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(q0 <= 0.0, 0.0, q0 / (np.sqrt(np.maximum(disc, 0.0)) - q1))
-    return np.where((q1 < 0.0) & (disc >= 0.0), t, np.inf)
+    closing = (q1 < 0.0) & (disc >= 0.0)
+    t = np.divide(q0, np.sqrt(np.maximum(disc, 0.0)) - q1, out=np.zeros(np.shape(closing)),
+                  where=closing & (q0 > 0.0))  # the denominator is >= -q1 > 0 there
+    return np.where(closing, t, np.inf)
