@@ -1,10 +1,11 @@
-# configs/warehouse.yaml with domain randomisation: every scenario drives a robot whose lidar
-# and drive are drawn from the ranges below (from the scenario's own seed, so every controller
-# meets the same robot on the same scenario). For measuring how a controller holds up on robots
-# that are not the nominal one:
+# configs/warehouse.yaml with its domain randomisation and also the lidar's beam count drawn
+# per scenario (360-720; tuning meets only the nominal 400, since a batch of mixed counts casts
+# 2.3x slower): every scenario drives a robot whose lidar and drive are drawn from the ranges
+# below (from the scenario's own seed, so every controller meets the same robot on the same
+# scenario). For measuring how a controller holds up on lidars it was not tuned with:
 #   fuzzynav evaluate results/warehouse/controller.json --config configs/warehouse-randomized.yaml
-# Everything but the name and the simulation section is configs/warehouse.yaml's (a test holds
-# the two files to that). Every field and its default is documented in tuning/config.py.
+# Everything but the name and n_beams is configs/warehouse.yaml's (a test holds the two files
+# to that). Every field and its default is documented in tuning/config.py.
 name: warehouse-randomized
 scenarios:
   # Families, scenario j of a split from generator j mod their count. Ranges [min, max] are

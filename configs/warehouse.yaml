@@ -1,5 +1,6 @@
 # Tune the navigator for warehouses and their neighbours: fixed and procedural rack layouts,
-# halls, corridors and clutter, with people, forklifts and boxes; one family held out.
+# halls, corridors and clutter, with people, forklifts and boxes; one family held out; each
+# scenario's robot drawn around the nominal one (simulation.randomize).
 #   fuzzynav tune configs/warehouse.yaml            # writes runs/warehouse/; resumes its study
 #   fuzzynav tune configs/warehouse.yaml --storage postgresql://user:pw@host/db --seed 2  # a worker
 # Every field and its default is documented in tuning/config.py; unknown keys are errors.
@@ -58,4 +59,14 @@ search:
   mean_windows: [1, 5, 15]     #   lucky ones; the recombined means of the last 1, 5 and 15
                                #   generations are (tuning/export.py)
   seed: 0
+simulation:
+  randomize:                         # [low, high], drawn uniformly per scenario, so the tuned
+    range_noise_std_m: [0.0, 0.03]   #   controller holds up on robots that are not the nominal
+    dropout_prob: [0.0, 0.05]        #   one; lidar range noise std [m] (nominal 0.01); lidar
+    mount_offset_deg: [-2.0, 2.0]    #   no-return probability per beam (0.01); lidar yaw [deg]
+    wheel_slip_std: [0.0, 0.05]      # relative ground-travel std per wheel and period
+    encoder_jitter_ticks: [0.0, 1.0] # std of each wheel's miscount per period [pulses]
+    wheel_accel_factor: [0.5, 1.0]   # times robot.max_wheel_accel_mps2
+    command_latency_s: [0.0, 0.1]    # scan to command acting [s]
+                                     # (the beam count too in configs/warehouse-randomized.yaml)
 n_jobs: 2

@@ -160,18 +160,17 @@ def test_every_shipped_config_loads(path: Path) -> None:
     assert config.scenarios.train.count % len(trained) == 0
 
 
-def test_the_randomized_warehouse_is_the_warehouse_plus_its_randomize_section() -> None:
+def test_the_randomized_warehouse_is_the_warehouse_plus_the_beam_count() -> None:
     pytest.importorskip("fuzzynav.sim.scenarios")
     root = Path(__file__).parents[2] / "configs"
     plain = yaml.safe_load((root / "warehouse.yaml").read_text())
     randomized = yaml.safe_load((root / "warehouse-randomized.yaml").read_text())
-    section = randomized.pop("simulation")
+    assert randomized["simulation"]["randomize"].pop("n_beams") == [360, 720]
     assert randomized.pop("name") == "warehouse-randomized" and plain.pop("name") == "warehouse"
-    assert randomized == plain
-    assert set(section) == {"randomize"}  # the simulation otherwise as warehouse.yaml's
+    assert randomized == plain  # the tuning config's randomisation, and the beam count
     config = load_config(root / "warehouse-randomized.yaml")
-    assert config.simulation.randomize.active
-    assert load_config(root / "warehouse.yaml").simulation.randomize is None
+    assert config.simulation.randomize.n_beams == (360, 720)
+    assert load_config(root / "warehouse.yaml").simulation.randomize.n_beams is None
 
 
 def test_randomize_ranges_round_trip_and_name_their_field(tmp_path: Path) -> None:
