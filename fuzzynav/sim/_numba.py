@@ -3,7 +3,9 @@
 
 Imported only when the numba backend is selected (``fuzzynav.sim.backend``). Every kernel does
 the same floating-point operations in the same order as its numpy reference, and
-``tests/sim/test_numba.py`` asserts that the two agree to 1e-12. Compiled with ``cache=True``,
+``tests/sim/test_numba.py`` asserts that the two agree to 1e-12; the ray caster also skips
+work that cannot change a range (``_cast_episode``), and ``tests/sim/test_boundary.py`` holds
+it to the reference bit for bit on a map's walls. Compiled with ``cache=True``,
 so the compilation cost (a few seconds) is paid once per machine, not once per process.
 """
 
@@ -19,6 +21,10 @@ from fuzzynav.sim._trig import cos_sin
 __all__ = ["associate", "cast_rays", "clearance", "detect", "obstacle_state", "scan", "sense"]
 
 _INSIDE_MARGIN = 1e-9  # as fuzzynav.sim.lidar._INSIDE_MARGIN
+# A segment's beams are those within its angular span widened by this [rad]: 50 times the
+# error of _bearing (2e-7 rad), and far above the rounding of the window's arithmetic and of a
+# hit test at a segment's end (~1e-13 rad for a 5 cm segment 30 m away).
+_TIGHT_MARGIN_RAD = 1e-5
 
 
 @numba.njit(cache=True, inline="always")
@@ -31,6 +37,20 @@ def _window(lo: float, hi: float, full: bool, n_beams: int):
 
 
 @numba.njit(cache=True, inline="always")
+def _tight_window(lo_rad: float, hi_rad: float, per_rad: float, full: bool, n_beams: int):
+    """First beam (may be negative) and beam count of the beams whose angle lies in
+    [lo_rad, hi_rad] (body frame, beam i at i / per_rad) widened by ``_TIGHT_MARGIN_RAD``; every
+    beam when ``full`` or when that is at least a turn (or NaN). The segment kernel's window:
+    :func:`_window`'s beam of margin on each side is a beam or two more per segment, where a
+    map has hundreds of short segments most beams miss."""
+    first = np.ceil((lo_rad - _TIGHT_MARGIN_RAD) * per_rad)
+    count = np.floor((hi_rad + _TIGHT_MARGIN_RAD) * per_rad) - first + 1.0
+    if full or not count < n_beams:
+        return 0, n_beams
+    return int(first), max(int(count), 0)
+
+
+@numba.njit(cache=True, inline="always")
 def _bearing(y: float, x: float) -> float:
     """atan2(y, x) to within 2e-7 rad, for the beam windows only: their beam of margin (0.016
     rad at 400 beams) absorbs the error, so the windows still hold every beam that can hit and
@@ -38,9 +58,11 @@ def _bearing(y: float, x: float) -> float:
     for |z| <= tan(pi/8) by its Taylor series to z^13 (error below |z|^15 / 15)."""
     ax, ay = abs(x), abs(y)
     hi, lo = max(ax, ay), min(ax, ay)
-    a = lo / hi if hi > 0 else 0.0  # in [0, 1]
-    far = a > 0.41421356237309503  # tan(pi / 8)
-    z = (a - 1.0) / (a + 1.0) if far else a
+    far = lo > 0.41421356237309503 * hi  # lo / hi above tan(pi / 8)
+    # z = (a - 1) / (a + 1) for a = lo / hi beyond tan(pi / 8), else a: one division
+    num = lo - hi if far else lo
+    den = lo + hi if far else hi
+    z = num / den if den > 0 else 0.0
     z2 = z * z
     t = z * (1.0 + z2 * (-1.0 / 3.0 + z2 * (1.0 / 5.0 + z2 * (-1.0 / 7.0 + z2 * (
         1.0 / 9.0 + z2 * (-1.0 / 11.0 + z2 * (1.0 / 13.0)))))))
@@ -134,30 +156,59 @@ def _limit_row(best, error, range_min, range_max):
         best[i] = np.inf if r >= range_max else (-np.inf if r < range_min else r)
 
 
+@numba.njit(cache=True, inline="always")
+def _box_distance2(ax, ay, bx, by) -> float:
+    """Squared distance from the sensor (the origin) to the bounding box of the segment a-b:
+    at most the segment's own, and equal to it for a segment along an axis (a map's) [m^2]."""
+    gx = max(min(ax, bx), -max(ax, bx), 0.0)
+    gy = max(min(ay, by), -max(ay, by), 0.0)
+    return gx * gx + gy * gy
+
+
+@numba.njit(cache=True, inline="always")
+def _num_t(walls, b, s, ox, oy) -> float:
+    """a' x e of segment s, with a' = a - o; its sign: the side the sensor o is on."""
+    return ((walls[b, s, 0, 0] - ox) * (walls[b, s, 1, 1] - walls[b, s, 0, 1])
+            - (walls[b, s, 0, 1] - oy) * (walls[b, s, 1, 0] - walls[b, s, 0, 0]))
+
+
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _cast_episode(b, pose, ca, sa, even, walls, wall_valid, centre_xy, radius_m, active, best, dx,
-                  dy, num_t, back):
-    """Episode b's exact ranges into ``best`` (R,); dx, dy, num_t, back are scratch."""
+def _cast_episode(b, pose, ca, sa, even, walls, wall_valid, centre_xy, radius_m, active, reach,
+                  best, dx, dy, num_t, back):
+    """Episode b's exact ranges into ``best`` (R,) where they are within ``reach`` [m] (beyond
+    it: a range beyond it, or +inf); dx, dy, num_t, back are scratch.
+
+    Where the reference (``fuzzynav.sim.lidar``) tests each segment against a window of beams
+    a beam wider than its angular span on each side, this kernel skips the segments farther
+    than ``reach`` and tests each other one against the beams inside its span alone (widened by
+    ``_TIGHT_MARGIN_RAD``): neither can change a range, so the ranges are the reference's bit
+    for bit, and a map's hundreds of short, mostly distant cell edges cost a fraction.
+    """
     n_beams, n_walls = best.shape[0], walls.shape[1]
     step = 2.0 * math.pi / max(n_beams, 1)
+    per_rad = 1.0 / step  # [beams/rad]
     ox, oy, th = pose[b, 0], pose[b, 1], pose[b, 2]
     ct, st = math.cos(th), math.sin(th)
     for i in range(n_beams):
         dx[i] = ca[i] * ct - sa[i] * st
         dy[i] = sa[i] * ct + ca[i] * st
         best[i] = np.inf
-    for s in range(n_walls):  # a' x e, with a' = a - o; its sign: the side o is on
-        num_t[s] = ((walls[b, s, 0, 0] - ox) * (walls[b, s, 1, 1] - walls[b, s, 0, 1])
-                    - (walls[b, s, 0, 1] - oy) * (walls[b, s, 1, 0] - walls[b, s, 0, 0]))
+    for s in range(n_walls):
         back[s] = False
     for q in range(0, n_walls - 3, 4):  # back faces of the closed quads the sensor is out of
         turn = _quad_turn(walls, wall_valid, b, q)
         if turn != 0.0:
             outside = False
             for f in range(q, q + 4):
+                num_t[f] = _num_t(walls, b, f, ox, oy)
                 outside |= turn * num_t[f] < 0
             for f in range(q, q + 4):
                 back[f] = outside and turn * num_t[f] > 0
+    # The segments within reach (by the distance to their bounding box, a lower bound of any
+    # range to them), each against the beams of its window. A map's walls are closed chains:
+    # where a segment starts at the previous one's end, that end's bearing is reused.
+    reach2 = (reach * (1.0 + 1e-9) + 1e-9) ** 2
+    last, bearing_end = -2, 0.0  # the last segment whose bearings are known, its end's
     for s in range(n_walls):
         if not wall_valid[b, s] or back[s]:
             continue
@@ -165,20 +216,26 @@ def _cast_episode(b, pose, ca, sa, even, walls, wall_valid, centre_xy, radius_m,
         ay = walls[b, s, 0, 1] - oy
         bx = walls[b, s, 1, 0] - ox
         by = walls[b, s, 1, 1] - oy
-        b0 = _bearing(ay, ax) - th
-        span = _mod_2pi(_bearing(by, bx) - th - b0 + math.pi) - math.pi
-        full = (abs(span) > math.pi - 1e-6 or _near_zero(ax, ay) or _near_zero(bx, by)
-                or not even)
-        start, count = _window(min(b0, b0 + span) / step, max(b0, b0 + span) / step, full,
-                               n_beams)
-        ex = walls[b, s, 1, 0] - walls[b, s, 0, 0]
-        ey = walls[b, s, 1, 1] - walls[b, s, 0, 1]
+        if _box_distance2(ax, ay, bx, by) > reach2:
+            continue
+        chained = (last == s - 1 and walls[b, s, 0, 0] == walls[b, last, 1, 0]
+                   and walls[b, s, 0, 1] == walls[b, last, 1, 1])
+        b0 = (bearing_end if chained else _bearing(ay, ax)) - th
+        bearing_end = _bearing(by, bx)
+        last = s
+        span = _mod_2pi(bearing_end - th - b0 + math.pi) - math.pi
+        full = ((abs(span) > math.pi - 1e-6) | _near_zero(ax, ay) | _near_zero(bx, by)
+                | (not even))
+        start, count = _tight_window(min(b0, b0 + span), max(b0, b0 + span), per_rad, full,
+                                     n_beams)  # no beam at all between two beams
         first = _ring_index(start, n_beams)
         end = min(first + count, n_beams)
         wrap = max(first + count - n_beams, 0)  # the window's part past the last beam
-        _hit_segment(dx[first:end], dy[first:end], best[first:end], ax, ay, ex, ey,
-                     num_t[s])
-        _hit_segment(dx[:wrap], dy[:wrap], best[:wrap], ax, ay, ex, ey, num_t[s])
+        ex = walls[b, s, 1, 0] - walls[b, s, 0, 0]
+        ey = walls[b, s, 1, 1] - walls[b, s, 0, 1]
+        nt = _num_t(walls, b, s, ox, oy)
+        _hit_segment(dx[first:end], dy[first:end], best[first:end], ax, ay, ex, ey, nt)
+        _hit_segment(dx[:wrap], dy[:wrap], best[:wrap], ax, ay, ex, ey, nt)
     for k in range(centre_xy.shape[1]):
         if not active[b, k]:
             continue
@@ -199,26 +256,31 @@ def _cast_episode(b, pose, ca, sa, even, walls, wall_valid, centre_xy, radius_m,
         _hit_disc(dx[:wrap], dy[:wrap], best[:wrap], fx, fy, r2)
 
 
+def _scratch(n_beams: int, n_walls: int) -> tuple:
+    """dx, dy, num_t, back for ``_cast_episode``."""
+    return (np.empty(n_beams), np.empty(n_beams), np.empty(n_walls),
+            np.empty(n_walls, np.bool_))
+
+
 @numba.njit(cache=True, error_model="numpy")
-def _cast(pose, ca, sa, even, walls, wall_valid, centre_xy, radius_m, active, out):
-    n_beams, n_walls = out.shape[1], walls.shape[1]
-    dx, dy = np.empty(n_beams), np.empty(n_beams)
-    num_t, back = np.empty(n_walls), np.empty(n_walls, np.bool_)
+def _cast(pose, ca, sa, even, walls, wall_valid, centre_xy, radius_m, active, out, dx, dy,
+          num_t, back):
     for b in range(out.shape[0]):
         _cast_episode(b, pose, ca, sa, even, walls, wall_valid, centre_xy, radius_m, active,
-                      out[b], dx, dy, num_t, back)
+                      np.inf, out[b], dx, dy, num_t, back)
 
 
 @numba.njit(cache=True, error_model="numpy")
 def _sense(pose, ca, sa, even, walls, wall_valid, centre_xy, radius_m, active, error, range_min,
-           range_max, out):
-    n_beams, n_walls = out.shape[1], walls.shape[1]
-    dx, dy = np.empty(n_beams), np.empty(n_beams)
-    num_t, back = np.empty(n_walls), np.empty(n_walls, np.bool_)
+           range_max, out, dx, dy, num_t, back):
     rows = error.shape[0]
     for b in range(out.shape[0]):  # each row scanned while it is still in cache
+        low = 0.0  # the row's most negative error: a range beyond range_max - low reads +inf
+        for i in range(error.shape[1]):
+            e = error[b % rows, i]
+            low = e if e < low else low  # a NaN error (a NaN range either way) is passed over
         _cast_episode(b, pose, ca, sa, even, walls, wall_valid, centre_xy, radius_m, active,
-                      out[b], dx, dy, num_t, back)
+                      range_max - low, out[b], dx, dy, num_t, back)
         _limit_row(out[b], error[b % rows], range_min, range_max)
 
 
@@ -230,7 +292,8 @@ def cast_rays(pose, angles, walls, wall_valid, centre_xy, radius_m, active, even
           np.ascontiguousarray(wall_valid, dtype=np.bool_),
           np.ascontiguousarray(centre_xy, dtype=np.float64),
           np.ascontiguousarray(radius_m, dtype=np.float64),
-          np.ascontiguousarray(active, dtype=np.bool_), out)
+          np.ascontiguousarray(active, dtype=np.bool_), out,
+          *_scratch(angles.shape[0], walls.shape[1]))
     return out
 
 
@@ -245,7 +308,8 @@ def sense(pose, angles, walls, wall_valid, centre_xy, radius_m, active, even, er
     f64, c = np.float64, np.ascontiguousarray
     _sense(c(pose, f64), *cos_sin(angles), bool(even), c(walls, f64),
            c(wall_valid, np.bool_), c(centre_xy, f64), c(radius_m, f64), c(active, np.bool_),
-           c(error).reshape(-1, angles.shape[0]), float(range_min_m), float(range_max_m), out)
+           c(error).reshape(-1, angles.shape[0]), float(range_min_m), float(range_max_m), out,
+           *_scratch(angles.shape[0], walls.shape[1]))
     return out
 
 
