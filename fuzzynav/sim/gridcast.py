@@ -6,9 +6,11 @@ Two ways for the lidar and the contact check to see a map (``fuzzynav.sim.planni
 - :func:`grid_segments`: the boundary between occupied and free cells as wall segments, each the
   exact cell edges (the binary form of marching squares: an edge wherever an occupied cell meets
   a free one, or a free cell meets the grid's border), consecutive collinear edges merged into
-  one segment. The ``map`` generator puts these into :class:`~fuzzynav.sim.world.World`'s walls,
-  so the existing exact segment caster and clearance (``fuzzynav.sim.lidar``,
-  ``fuzzynav.sim.metrics``) see the map cell for cell, with nothing else to change.
+  one segment. The ``map`` generator puts the same edges, chained into closed loops
+  (:func:`cached_segments`, ``fuzzynav.sim.boundary``), into
+  :class:`~fuzzynav.sim.world.World`'s walls, so the existing exact segment caster and
+  clearance (``fuzzynav.sim.lidar``, ``fuzzynav.sim.metrics``) see the map cell for cell, with
+  nothing else to change.
 - :func:`march_rays`: a grid ray march compiled with numba: each beam jumps through open floor
   by the distance transform's bound (sphere tracing) and steps cell by cell near obstacles
   (Amanatides & Woo 1987, "A fast voxel traversal algorithm"), returning the distance to the
@@ -18,8 +20,10 @@ Two ways for the lidar and the contact check to see a map (``fuzzynav.sim.planni
 Both give the same range for every beam (to rounding, away from exact cell corners):
 ``tests/sim/test_gridcast.py`` holds them to each other and to a plain loop. The simulator uses
 the segments, the faster of the two: at 400 beams on a 30 x 30 m warehouse floor scanned at
-5 cm (918 merged segments) the segment caster's angular culling took 74 us of CPU per scan and
-the march 91 us (one core, numba both; ``fuzzynav bench`` measures both rows again).
+5 cm (818 segments) the compiled segment caster, which skips the segments beyond the lidar's
+range and tests each other one against the beams inside its angular span alone, took 25 us of
+CPU per scan where the march took about 90 us (one core, numba both, on a loaded machine;
+``fuzzynav bench`` measures both rows again).
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ import math
 import numpy as np
 
 from fuzzynav.sim.backend import resolve_backend
+from fuzzynav.sim.boundary import boundary_segments
 from fuzzynav.sim.lidar import cast_rays
 from fuzzynav.sim.planning import OccupancyGrid
 
@@ -68,9 +73,10 @@ def grid_segments(grid: OccupancyGrid) -> np.ndarray:
 
 
 def cached_segments(grid: OccupancyGrid) -> np.ndarray:
-    """:func:`grid_segments`, computed once per grid."""
+    """The walls the simulator casts against: :func:`grid_segments`' edges chained into closed
+    loops (``fuzzynav.sim.boundary.boundary_segments``), computed once per grid."""
     if "segments" not in grid._cache:
-        grid._cache["segments"] = grid_segments(grid)
+        grid._cache["segments"] = boundary_segments(grid)
     return grid._cache["segments"]
 
 

@@ -2,7 +2,8 @@
 
 1. :func:`bench_map_cast`: one 400-beam scan on a 30 x 30 m warehouse floor scanned at 5 cm
    (``fuzzynav.sim.synthetic_floor``), by the numba grid march and by the exact segment caster
-   on the map's merged cell edges (``fuzzynav.sim.gridcast``), the same poses for both;
+   on the map's cell edges as the simulator chains them (``fuzzynav.sim.gridcast``,
+   ``fuzzynav.sim.boundary``), the same poses for both;
 2. :func:`bench_map_closed_loop`: closed-loop robot-steps/s of the same batch on that map
    (``type: map`` episodes) and on the built-in warehouse, and their ratio.
 """
@@ -18,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from fuzzynav.robot import LidarParams
-from fuzzynav.sim.gridcast import grid_segments, march_rays
+from fuzzynav.sim.gridcast import cached_segments, march_rays
 from fuzzynav.sim.lidar import beam_angles, cast_rays
 from fuzzynav.sim.maps import MapOptions, load_map, save_map
 from fuzzynav.sim.perception import PerceptionParams
@@ -72,7 +73,7 @@ def _cast_rows(grid: OccupancyGrid, batch: int, n_beams: int, repeats: int) -> d
     xy = sample_free_points(grid, batch, 0.3, rng)
     pose = np.concatenate([xy, rng.uniform(-np.pi, np.pi, (batch, 1))], axis=1)
     angles = beam_angles(lidar)
-    segs = grid_segments(grid)
+    segs = cached_segments(grid)  # the walls a map world casts against
     walls = np.ascontiguousarray(np.broadcast_to(segs[None], (batch, *segs.shape)))
     valid = np.ones(walls.shape[:2], bool)
     none = np.zeros((batch, 0))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fuzzynav.sim.gridcast import grid_segments, map_clearance
+from fuzzynav.sim.gridcast import cached_segments, map_clearance
 from fuzzynav.sim.maps import save_map
 from fuzzynav.sim.obstacles import obstacle_state
 from fuzzynav.sim.planning import line_of_sight
@@ -40,8 +40,8 @@ def test_station_routes_are_clear_and_end_at_the_stations(floor):
     p = _params(floor)
     world = get_scenario("map").generate(p, 6, 5)
     grid = world.grid
-    # The walls are the map's cell edges, the same for every episode.
-    assert grid is not None and np.array_equal(world.walls[0], grid_segments(grid))
+    # The walls are the map's cell edges (chained), the same for every episode.
+    assert grid is not None and np.array_equal(world.walls[0], cached_segments(grid))
     assert np.array_equal(world.walls[-1], world.walls[0]) and world.wall_valid.all()
     starts = {tuple(np.round(p.stations[r[0]], 6)): r for r in p.routes}
     for b in range(world.batch):

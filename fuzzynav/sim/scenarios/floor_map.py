@@ -1,7 +1,7 @@
 """Episodes on the user's own floor: a ROS map_server map, planned routes, movers in free space.
 
 The map (``fuzzynav.sim.maps``) is the world's :attr:`~fuzzynav.sim.world.World.grid`, and its
-cell edges are the world's walls (``fuzzynav.sim.gridcast.grid_segments``): the lidar and the
+cell edges are the world's walls (``fuzzynav.sim.gridcast.cached_segments``): the lidar and the
 contact check see the map cell for cell. Routes and movers are placed
 on it with ``fuzzynav.sim.planning``:
 
