@@ -20,10 +20,11 @@ Two ways for the lidar and the contact check to see a map (``fuzzynav.sim.planni
 Both give the same range for every beam (to rounding, away from exact cell corners):
 ``tests/sim/test_gridcast.py`` holds them to each other and to a plain loop. The simulator uses
 the segments, the faster of the two: at 400 beams on a 30 x 30 m warehouse floor scanned at
-5 cm (818 segments) the compiled segment caster, which skips the segments beyond the lidar's
-range and tests each other one against the beams inside its angular span alone, took 25 us of
-CPU per scan where the march took about 90 us (one core, numba both, on a loaded machine;
-``fuzzynav bench`` measures both rows again).
+5 cm (918 segments with the specks kept) the compiled segment caster, which tests each segment
+against the beams inside its angular span alone, took 42 us of CPU per scan of exact ranges
+where the march took 78 us (one core, numba both, one ``fuzzynav bench`` run on a loaded
+2-core machine); the simulator's scans, which also skip the segments beyond the lidar's
+range, take about 25 us on that floor (818 segments with single-cell specks dropped).
 """
 
 from __future__ import annotations
