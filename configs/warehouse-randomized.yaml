@@ -1,11 +1,12 @@
-# configs/warehouse.yaml with its domain randomisation and also the lidar's beam count drawn
-# per scenario (360-720; tuning meets only the nominal 400, since a batch of mixed counts casts
-# 2.3x slower): every scenario drives a robot whose lidar and drive are drawn from the ranges
-# below (from the scenario's own seed, so every controller meets the same robot on the same
-# scenario). For measuring how a controller holds up on lidars it was not tuned with:
+# configs/warehouse.yaml with its domain randomisation and more drawn per scenario: the lidar's
+# beam count (360-720; tuning meets only the nominal 400, since a batch of mixed counts casts
+# 2.3x slower), wheel slip and encoder miscounts (dead-reckoning drift). Every scenario drives a
+# robot whose lidar and drive are drawn from the ranges below (from the scenario's own seed, so
+# every controller meets the same robot on the same scenario). For measuring how a controller
+# holds up on robots it was not tuned with:
 #   fuzzynav evaluate results/warehouse/controller.json --config configs/warehouse-randomized.yaml
-# Everything but the name and n_beams is configs/warehouse.yaml's (a test holds the two files
-# to that). Every field and its default is documented in tuning/config.py.
+# Everything but the name and those three ranges is configs/warehouse.yaml's (a test holds the
+# two files to that). Every field and its default is documented in tuning/config.py.
 name: warehouse-randomized
 scenarios:
   # Families, scenario j of a split from generator j mod their count. Ranges [min, max] are

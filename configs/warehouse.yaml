@@ -64,9 +64,10 @@ simulation:
     range_noise_std_m: [0.0, 0.03]   #   controller holds up on robots that are not the nominal
     dropout_prob: [0.0, 0.05]        #   one; lidar range noise std [m] (nominal 0.01); lidar
     mount_offset_deg: [-2.0, 2.0]    #   no-return probability per beam (0.01); lidar yaw [deg]
-    wheel_slip_std: [0.0, 0.05]      # relative ground-travel std per wheel and period
-    encoder_jitter_ticks: [0.0, 1.0] # std of each wheel's miscount per period [pulses]
     wheel_accel_factor: [0.5, 1.0]   # times robot.max_wheel_accel_mps2
     command_latency_s: [0.0, 0.1]    # scan to command acting [s]
-                                     # (the beam count too in configs/warehouse-randomized.yaml)
+  # Not here, but in configs/warehouse-randomized.yaml: the beam count, and the wheel slip and
+  # encoder miscounts that make dead-reckoning drift. A drifting pose moves every waypoint off
+  # the floor's true aisles, which no controller can steer against; tuned with it, the search
+  # traded avoidance for those timeouts (README, Results).
 n_jobs: 2

@@ -160,17 +160,22 @@ def test_every_shipped_config_loads(path: Path) -> None:
     assert config.scenarios.train.count % len(trained) == 0
 
 
-def test_the_randomized_warehouse_is_the_warehouse_plus_the_beam_count() -> None:
+def test_the_randomized_warehouse_is_the_warehouse_plus_beams_slip_and_encoder_noise() -> None:
     pytest.importorskip("fuzzynav.sim.scenarios")
     root = Path(__file__).parents[2] / "configs"
     plain = yaml.safe_load((root / "warehouse.yaml").read_text())
     randomized = yaml.safe_load((root / "warehouse-randomized.yaml").read_text())
-    assert randomized["simulation"]["randomize"].pop("n_beams") == [360, 720]
+    extra = {"n_beams": [360, 720], "wheel_slip_std": [0.0, 0.05],
+             "encoder_jitter_ticks": [0.0, 1.0]}
+    for key, value in extra.items():
+        assert randomized["simulation"]["randomize"].pop(key) == value, key
     assert randomized.pop("name") == "warehouse-randomized" and plain.pop("name") == "warehouse"
-    assert randomized == plain  # the tuning config's randomisation, and the beam count
+    assert randomized == plain  # the tuning config's randomisation, and those three ranges
     config = load_config(root / "warehouse-randomized.yaml")
     assert config.simulation.randomize.n_beams == (360, 720)
-    assert load_config(root / "warehouse.yaml").simulation.randomize.n_beams is None
+    tuned = load_config(root / "warehouse.yaml").simulation.randomize
+    assert tuned.n_beams is None and tuned.wheel_slip_std is None
+    assert tuned.encoder_jitter_ticks is None
 
 
 def test_randomize_ranges_round_trip_and_name_their_field(tmp_path: Path) -> None:
