@@ -350,6 +350,12 @@ controller:
     brake_margin_m:
     - 0.0
     - 0.2
+    evade_time_s:
+    - 0.0
+    - 3.0
+    evade_speed_mps:
+    - 0.0
+    - 0.5
 cost:
   path_ratio: 1.0
   collision: 40.0
@@ -401,5 +407,24 @@ simulation:
     accel_noise_mps2: 0.15
     initial_speed_std_mps: 0.3
     max_speed_mps: 2.0
+  randomize:
+    range_noise_std_m:
+    - 0.0
+    - 0.03
+    dropout_prob:
+    - 0.0
+    - 0.05
+    mount_offset_deg:
+    - -2.0
+    - 2.0
+    wheel_slip_std: null
+    encoder_jitter_ticks: null
+    wheel_accel_factor:
+    - 0.5
+    - 1.0
+    command_latency_s:
+    - 0.0
+    - 0.1
+    n_beams: null
 n_jobs: 2
 results_dir: runs
