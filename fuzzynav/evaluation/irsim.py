@@ -43,6 +43,7 @@ from typing import Any
 
 import numpy as np
 
+from fuzzynav.evaluation.report import metric_lines
 from fuzzynav.robot import LidarParams, RobotParams
 from fuzzynav.sim.metrics import (
     END_ARRIVED,
@@ -352,25 +353,8 @@ def evaluate_irsim(controller_path: str | Path, world: World, max_time_s: float,
 
 def format_irsim_table(table: Sequence[dict[str, Any]]) -> str:
     """A plain-text table of :func:`evaluate_irsim` rows."""
-    def rate(r: dict[str, Any], key: str) -> str:
-        lo, hi = r[f"{key}_ci95"]
-        return f"{r[f'{key}_rate']:.2f} [{lo:.2f},{hi:.2f}]"
-
-    def num(value: float | None, spec: str) -> str:
-        return "-" if value is None or math.isnan(value) else format(value, spec)
-
-    head = (f"{'controller':<22} {'n':>4} {'success [95% CI]':>18} {'collision [95% CI]':>18} "
-            f"{'timeout [95% CI]':>18} {'path':>6} {'t_goal':>7} {'clear':>6} {'|jerk|':>7} "
-            f"{'wiggle':>6} {'ms/step':>8} {'ir-sim':>8}")
-    lines = [head, "-" * len(head)]
-    for r in table:
-        lines.append(
-            f"{r['name'][:22]:<22} {r['episodes']:>4} {rate(r, 'success'):>18} "
-            f"{rate(r, 'collision'):>18} {rate(r, 'timeout'):>18} "
-            f"{num(r['path_ratio'], '.3f'):>6} {num(r['time_to_goal_s'], '.1f'):>7} "
-            f"{num(r['min_clearance_m'], '.2f'):>6} {num(r['mean_abs_jerk_mps3'], '.2f'):>7} "
-            f"{num(r.get('turn_reversals_per_m'), '.2f'):>6} "
-            f"{r['controller_ms_per_step']:>8.3f} {r['irsim_ms_per_step']:>8.2f}")
+    lines = metric_lines(table, (("ms/step", "controller_ms_per_step", ".3f"),
+                                 ("ir-sim", "irsim_ms_per_step", ".2f")))
     lines.append("in ir-sim; path: path-length ratio of arrived episodes; t_goal [s]; clear: mean "
                  "minimum clearance [m]; |jerk| [m/s^3]; wiggle: turn reversals per metre [1/m]; "
                  "ms/step: the runtime's time per step; ir-sim: ir-sim's (scan and step)")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -99,11 +100,13 @@ def _rate(row: dict[str, Any], key: str) -> str:
     return f"{row[f'{key}_rate']:.2f} [{lo:.2f},{hi:.2f}]"
 
 
-def format_table(table: list[dict[str, Any]]) -> str:
-    """A plain-text table of :func:`rows`, then success by difficulty and the bar."""
+def metric_lines(table: Sequence[dict[str, Any]],
+                 timings: tuple[tuple[str, str, str], ...]) -> list[str]:
+    """The header, its rule and one line per row of the metrics every evaluation reports, then
+    the ``timings`` columns: (label, row key, format spec) each."""
     head = (f"{'controller':<22} {'n':>4} {'success [95% CI]':>18} {'collision [95% CI]':>18} "
             f"{'timeout [95% CI]':>18} {'path':>6} {'t_goal':>7} {'clear':>6} {'|jerk|':>7} "
-            f"{'wiggle':>6} {'ms/step':>8} {'1 robot':>8}")
+            f"{'wiggle':>6}" + "".join(f" {label:>8}" for label, _, _ in timings))
     lines = [head, "-" * len(head)]
     for r in table:
         lines.append(
@@ -111,8 +114,15 @@ def format_table(table: list[dict[str, Any]]) -> str:
             f"{_rate(r, 'collision'):>18} {_rate(r, 'timeout'):>18} "
             f"{_f(r['path_ratio'], '.3f'):>6} {_f(r['time_to_goal_s'], '.1f'):>7} "
             f"{_f(r['min_clearance_m'], '.2f'):>6} {_f(r['mean_abs_jerk_mps3'], '.2f'):>7} "
-            f"{_f(r.get('turn_reversals_per_m'), '.2f'):>6} "
-            f"{r['compute_ms_per_step']:>8.3f} {r['single_ms_per_step']:>8.3f}")
+            f"{_f(r.get('turn_reversals_per_m'), '.2f'):>6}"
+            + "".join(f" {r[key]:>8{spec}}" for _, key, spec in timings))
+    return lines
+
+
+def format_table(table: list[dict[str, Any]]) -> str:
+    """A plain-text table of :func:`rows`, then success by difficulty and the bar."""
+    lines = metric_lines(table, (("ms/step", "compute_ms_per_step", ".3f"),
+                                 ("1 robot", "single_ms_per_step", ".3f")))
     lines.append("path: path-length ratio of arrived episodes; t_goal [s]; clear: mean minimum "
                  "clearance [m]; |jerk| [m/s^3]; wiggle: turn reversals per metre [1/m]; "
                  "ms/step: controller time per robot-step in the batch; 1 robot: the same for "
