@@ -26,6 +26,7 @@ from fuzzynav.params import SearchRanges
 from fuzzynav.robot import LidarParams, RobotParams
 from fuzzynav.sim.perception import PerceptionParams
 from fuzzynav.sim.randomize import RandomizeParams
+from fuzzynav.sim.social import SocialForceParams
 from tuning._validate import (
     ConfigError,
     Named,
@@ -345,6 +346,9 @@ class SimulationConfig:
     #   command_latency_s  scan to command acting [s]; at most robot.control_period_s
     #   n_beams            lidar beams per revolution, whole numbers; replaces lidar.n_beams
     randomize: RandomizeParams | None = None
+    # The Social Force Model of the reactive pedestrians (pysocialforce 1.1.2's defaults; each
+    # field declared and commented in fuzzynav/sim/social.py), the same for every scenario.
+    social: SocialForceParams = SocialForceParams()
 
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,99}$")

@@ -44,6 +44,7 @@ def rollout_config(config: TuneConfig) -> RolloutConfig:
         sensor_noise=sim.sensor_noise,
         wheel_slip_std=sim.wheel_slip_std,
         randomize=sim.randomize,
+        social=sim.social,
     )
 
 

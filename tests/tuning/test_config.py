@@ -370,3 +370,22 @@ def test_runs_go_to_an_ignored_folder_and_results_stays_the_reference() -> None:
     tracked = subprocess.run(["git", "-C", str(root), "ls-files", "runs"], capture_output=True,
                              text=True, check=True).stdout
     assert tracked == ""
+
+
+def test_social_force_parameters_reach_the_simulator_and_name_their_field(tmp_path: Path) -> None:
+    from fuzzynav.sim.social import SocialForceParams
+    from tuning.simulation import rollout_config
+
+    assert config_from_data(base_data(tmp_path)).simulation.social == SocialForceParams()
+    chosen = {"social_factor": 2.5, "obstacle_sigma_m": 0.3, "relaxation_time_s": 1.0}
+    config = config_from_data(base_data(tmp_path, simulation={"social": chosen}))
+    assert rollout_config(config).social == SocialForceParams(**chosen)
+    path = tmp_path / "resolved.yaml"
+    dump_config(config, path)
+    assert load_config(path) == config
+    for key, value, message in [
+        ("gamma", 0.0, r"^simulation\.social\.gamma must be a finite number > 0$"),
+        ("tau", 0.5, r"^simulation\.social\.tau is not a known field; allowed: relaxation_time_s"),
+    ]:
+        with pytest.raises(ConfigError, match=message):
+            config_from_data(base_data(tmp_path, simulation={"social": {key: value}}))
