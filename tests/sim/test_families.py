@@ -192,3 +192,25 @@ def test_bad_ranges_name_the_field():
         MoverMix(social=-1.0)
     with pytest.raises(ValueError, match="0.3 m/s"):
         dataclasses.replace(AislesParams(), person_speed_mps=(0.2, 0.5))
+
+
+@pytest.mark.parametrize("name", ("aisles", "corridor", "hall"))
+def test_a_box_leaves_the_robot_room_to_pass_on_every_side(name):
+    """A box stands against a wall or at least the robot's diameter + 0.2 m from it, for each
+    wall segment: one against a rack never narrows the aisle below that on its other side."""
+    from fuzzynav.sim.world import KIND_STATIC
+
+    need = 2 * AislesParams().robot_radius_m + 0.2
+    world = get_scenario(name)(40, rng=11)
+    o = world.obstacles
+    boxes = 0
+    for b in range(world.batch):
+        walls = world.walls[b][world.wall_valid[b]]
+        for k in np.flatnonzero(o.valid[b] & (o.kind[b] == KIND_STATIC)):
+            xy = o.start_xy[b, k]
+            a, e = walls[:, 0], walls[:, 1] - walls[:, 0]
+            u = np.clip(np.sum((xy - a) * e, -1) / np.sum(e * e, -1), 0, 1)
+            gap = np.linalg.norm(xy - a - u[:, None] * e, axis=-1) - o.radius_m[b, k]
+            assert np.all((gap > 0) & ((gap <= 0.05) | (gap >= need))), (name, b, k, gap.min())
+            boxes += 1
+    assert boxes > 20  # the families do place boxes

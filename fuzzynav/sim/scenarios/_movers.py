@@ -257,7 +257,9 @@ def place_boxes(rng: np.random.Generator, n: int, route: np.ndarray, radius_m: t
                 others: Sequence[ObstacleSpec], clear: Clear) -> list[ObstacleSpec]:
     """At most ``n`` static boxes near the route's legs (``side_m`` to a side of the leg at most),
     appearing uniformly in [0, appear_max_s], each leaving the robot room to pass: a gap of at
-    least its diameter + 0.2 m to every wall and every other static obstacle."""
+    least its diameter + 0.2 m to every other static obstacle and to every wall segment but
+    those it stands against (within 0.05 m), so a box against one rack never narrows the aisle
+    to less than that on its other side."""
     out: list[ObstacleSpec] = []
     route = np.asarray(route, float)
     need = 2 * robot_radius_m + 0.2
@@ -273,20 +275,22 @@ def place_boxes(rng: np.random.Generator, n: int, route: np.ndarray, radius_m: t
             normal = np.array([-d[1], d[0]])
             r = draw(rng, radius_m)
             xy = p + d * rng.uniform(1.0, length - 1.0) + normal * rng.uniform(-side_m, side_m)
-            wall_gap = _segment_distance(walls, xy) - r
+            wall_gap = _segment_distances(walls, xy) - r  # (S,)
             statics = [o for o in (*others, *out) if o.kind == KIND_STATIC]
             apart = all(np.hypot(*(xy - np.array(o.xy))) - o.radius_m - r >= need
                         for o in statics)
-            # a wall beside it: either the robot passes between, or the box is against the wall
-            if (wall_gap >= need or wall_gap <= 0.05) and wall_gap > 0 and apart and clear(xy, r):
+            # each wall: either the robot passes between, or the box stands against that wall
+            walls_ok = bool(np.all((wall_gap > 0) & ((wall_gap >= need) | (wall_gap <= 0.05))))
+            if walls_ok and apart and clear(xy, r):
                 out.append(ObstacleSpec(tuple(xy), r, t_appear_s=rng.uniform(0, appear_max_s)))
                 break
     return out
 
 
-def _segment_distance(walls: np.ndarray, xy: np.ndarray) -> float:
+def _segment_distances(walls: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """(S,) distances [m] from the point ``xy`` to each wall segment (S, 2, 2)."""
     a = walls[:, 0]
     e = walls[:, 1] - a
     rel = xy[None, :] - a
     u = np.clip(np.sum(rel * e, axis=1) / np.maximum(np.sum(e * e, axis=1), 1e-300), 0.0, 1.0)
-    return float(np.min(np.hypot(*(rel - u[:, None] * e).T), initial=np.inf))
+    return np.hypot(*(rel - u[:, None] * e).T)
