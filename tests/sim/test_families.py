@@ -24,6 +24,7 @@ from fuzzynav.sim.world import (
     KIND_CONSTANT_VELOCITY,
     KIND_PATROL,
     KIND_SOCIAL,
+    KIND_STATIC,
     rectangles_to_segments,
 )
 
@@ -49,12 +50,17 @@ def test_the_fixed_families_give_the_scenarios_they_gave_before():
     assert np.all(w.pause_s == 0) and np.all(w.group == -1)
 
 
-def _gap_to_walls(world, b: int, xy: np.ndarray) -> np.ndarray:
+def _wall_distances(world, b: int, xy: np.ndarray) -> np.ndarray:
+    """(N, S) distances from the points ``xy`` (N, 2) to each wall segment of episode ``b``."""
     walls = world.walls[b][world.wall_valid[b]]
     a, e = walls[None, :, 0], walls[None, :, 1] - walls[None, :, 0]
     rel = xy[:, None] - a
     u = np.clip(np.sum(rel * e, -1) / np.sum(e * e, -1), 0, 1)
-    return np.min(np.linalg.norm(rel - u[..., None] * e, axis=-1), axis=1)
+    return np.linalg.norm(rel - u[..., None] * e, axis=-1)
+
+
+def _gap_to_walls(world, b: int, xy: np.ndarray) -> np.ndarray:
+    return np.min(_wall_distances(world, b, xy), axis=1)
 
 
 @pytest.mark.parametrize("name", FAMILIES)
@@ -198,19 +204,13 @@ def test_bad_ranges_name_the_field():
 def test_a_box_leaves_the_robot_room_to_pass_on_every_side(name):
     """A box stands against a wall or at least the robot's diameter + 0.2 m from it, for each
     wall segment: one against a rack never narrows the aisle below that on its other side."""
-    from fuzzynav.sim.world import KIND_STATIC
-
     need = 2 * AislesParams().robot_radius_m + 0.2
     world = get_scenario(name)(40, rng=11)
     o = world.obstacles
     boxes = 0
     for b in range(world.batch):
-        walls = world.walls[b][world.wall_valid[b]]
         for k in np.flatnonzero(o.valid[b] & (o.kind[b] == KIND_STATIC)):
-            xy = o.start_xy[b, k]
-            a, e = walls[:, 0], walls[:, 1] - walls[:, 0]
-            u = np.clip(np.sum((xy - a) * e, -1) / np.sum(e * e, -1), 0, 1)
-            gap = np.linalg.norm(xy - a - u[:, None] * e, axis=-1) - o.radius_m[b, k]
+            gap = _wall_distances(world, b, o.start_xy[b, k][None])[0] - o.radius_m[b, k]
             assert np.all((gap > 0) & ((gap <= 0.05) | (gap >= need))), (name, b, k, gap.min())
             boxes += 1
     assert boxes > 20  # the families do place boxes
