@@ -18,7 +18,7 @@ from fuzzynav.sim.world import (
     rectangles_to_segments,
 )
 
-__all__ = ["ObstacleSpec", "episode", "episode_rngs", "validate_episode"]
+__all__ = ["ObstacleSpec", "episode", "episode_rngs", "segment_distances", "validate_episode"]
 
 
 @dataclass(frozen=True)
@@ -145,13 +145,17 @@ def _crossings(world: World, xy: np.ndarray) -> int:
     return int(hit.sum())
 
 
-def _wall_gap(world: World, xy: np.ndarray) -> float:
-    a = world.walls[0, :, 0]
-    e = world.walls[0, :, 1] - a
+def segment_distances(walls: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """(S,) distances [m] from the point ``xy`` to each wall segment (S, 2, 2)."""
+    a = walls[:, 0]
+    e = walls[:, 1] - a
     rel = xy[None, :] - a
-    ee = np.maximum(np.sum(e * e, axis=1), 1e-300)
-    u = np.clip(np.sum(rel * e, axis=1) / ee, 0.0, 1.0)
-    d = np.hypot(*(rel - u[:, None] * e).T)
+    u = np.clip(np.sum(rel * e, axis=1) / np.maximum(np.sum(e * e, axis=1), 1e-300), 0.0, 1.0)
+    return np.hypot(*(rel - u[:, None] * e).T)
+
+
+def _wall_gap(world: World, xy: np.ndarray) -> float:
+    d = segment_distances(world.walls[0], xy)
     return float(np.min(np.where(world.wall_valid[0], d, np.inf), initial=np.inf))
 
 

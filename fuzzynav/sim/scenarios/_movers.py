@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fuzzynav.sim.scenarios._build import ObstacleSpec
+from fuzzynav.sim.scenarios._build import ObstacleSpec, segment_distances
 from fuzzynav.sim.scenarios.warehouse import _position_at_zero
 from fuzzynav.sim.world import KIND_CONSTANT_VELOCITY, KIND_PATROL, KIND_SOCIAL, KIND_STATIC
 
@@ -275,7 +275,7 @@ def place_boxes(rng: np.random.Generator, n: int, route: np.ndarray, radius_m: t
             normal = np.array([-d[1], d[0]])
             r = draw(rng, radius_m)
             xy = p + d * rng.uniform(1.0, length - 1.0) + normal * rng.uniform(-side_m, side_m)
-            wall_gap = _segment_distances(walls, xy) - r  # (S,)
+            wall_gap = segment_distances(walls, xy) - r  # (S,)
             statics = [o for o in (*others, *out) if o.kind == KIND_STATIC]
             apart = all(np.hypot(*(xy - np.array(o.xy))) - o.radius_m - r >= need
                         for o in statics)
@@ -286,11 +286,3 @@ def place_boxes(rng: np.random.Generator, n: int, route: np.ndarray, radius_m: t
                 break
     return out
 
-
-def _segment_distances(walls: np.ndarray, xy: np.ndarray) -> np.ndarray:
-    """(S,) distances [m] from the point ``xy`` to each wall segment (S, 2, 2)."""
-    a = walls[:, 0]
-    e = walls[:, 1] - a
-    rel = xy[None, :] - a
-    u = np.clip(np.sum(rel * e, axis=1) / np.maximum(np.sum(e * e, axis=1), 1e-300), 0.0, 1.0)
-    return np.hypot(*(rel - u[:, None] * e).T)
