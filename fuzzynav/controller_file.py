@@ -93,6 +93,7 @@ class ControllerFile:
             oaflc=self.oaflc,
             obstacle_speed_max_mps=nav.obstacle_speed_max_mps,
             robot_radius_m=self.robot.radius_m,
+            track_width_m=self.robot.track_width_m,
             **{p.name: np.asarray(getattr(nav, p.name)) for p in NAVIGATOR_PARAMS},
         )
 

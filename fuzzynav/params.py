@@ -106,8 +106,12 @@ class NavigatorScalars:
                                  (0.0, 0.2), 0.0, may_be_zero=True)
     evade_time_s: float = _tuned("evade when a mover would reach the robot standing still "
                                "within this (0: never)", "s", (0.0, 3.0), 0.0, may_be_zero=True)
-    evade_speed_mps: float = _tuned("evading speed, forward or back, straight", "m/s",
-                                  (0.0, 0.5), 0.0, may_be_zero=True)
+    evade_speed_mps: float = _tuned("evading speed, forward or back: the outer wheel's", "m/s",
+                                  (0.0, RobotParams.max_wheel_speed_mps), 0.0,
+                                  may_be_zero=True, high_max=RobotParams.max_wheel_speed_mps)
+    evade_turn: float = _tuned("the evading arcs' inner wheel runs (1 - this) x the outer's "
+                               "(0: straight only)", "-", (0.0, 1.0), 0.0, may_be_zero=True,
+                               high_max=1.0)
 
 
 NAVIGATOR_PARAMS: tuple[TunedParam, ...] = tuple(

@@ -42,7 +42,7 @@ import numpy as np
 
 from fuzzynav.controller_file import ControllerFile, bounded_repr, load_controller
 from fuzzynav.controller_file import perception_params as _perception_params
-from fuzzynav.controllers.navigator import MODE_NAMES, FuzzyNavigator
+from fuzzynav.controllers.navigator import MODE_NAMES, MODE_STOP, MODE_TFLC, FuzzyNavigator
 from fuzzynav.controllers.waypoints import advance_waypoints
 from fuzzynav.sim.kinematics import dead_reckon, limit_wheel_speeds
 from fuzzynav.sim.perception import PerceptionParams, TrackState, beam_step, perceive
@@ -122,6 +122,7 @@ class Controller:
         self._t: float | None = None
         self._wheels = np.zeros((1, 2))
         self._speed = np.zeros(1)
+        self._mode = np.array([MODE_TFLC])  # the navigator's last mode: evasion goes on from it
         self._lost: str | None = None  # a latched encoder fault
 
     def beam_angles(
@@ -208,6 +209,7 @@ class Controller:
             faults.insert(0, self._lost)
         if faults:
             self._wheels = np.zeros((1, 2))
+            self._mode = np.array([MODE_STOP])
             return Command.stop(tuple(float(v) for v in self._pose[0]), int(self._index[0]),
                                 "; ".join(faults))
 
@@ -225,7 +227,9 @@ class Controller:
             nav.goal_tolerance_m,
         )
         target = self._waypoints[0, self._index]
-        out = self.navigator.step(self._pose, self._speed, target, arrived, obstacles)
+        out = self.navigator.step(self._pose, self._speed, target, arrived, obstacles,
+                                  self._mode)
+        self._mode = out.mode
         robot = self.robot if dt is None else replace(self.robot, control_period_s=dt)
         self._wheels = limit_wheel_speeds(robot, out.wheel_speeds_mps, self._wheels)
         left, right = (float(v) for v in self._wheels[0])

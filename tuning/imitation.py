@@ -43,7 +43,7 @@ def demonstration(
     if baseline.tunable and (config.run_dir / f"{name}.json").is_file():
         weights = dataclasses.asdict(baseline.load_weights(config.run_dir / f"{name}.json"))
     teacher = baseline.policy(config.robot, weights)
-    reader = FuzzyNavigator.from_params(start, limits, config.robot.radius_m)
+    reader = FuzzyNavigator.from_params(start, limits, config.robot)
     seen: dict[str, list[np.ndarray]] = {k: [] for k in ("tflc", "tflc_w", "oaflc", "oaflc_w")}
 
     def policy(obs: Observation) -> Action:

@@ -228,7 +228,7 @@ class RunPictures:
         m = result.metrics
         for i, (label, params) in enumerate((("tuned", tuned), ("start", start))):
             zones = FuzzyNavigator.from_params(params, codec.limits,
-                                               self.episodes.rollout_config.robot.radius_m)
+                                               self.episodes.rollout_config.robot)
             for j in range(len(seeds)):
                 b = i * len(seeds) + j
                 outcome = (

@@ -87,7 +87,7 @@ class SimulationEpisodes:
         params = ParamCodec(self.limits).decode(np.atleast_2d(X))
         rows = np.repeat(np.arange(params.batch_shape[0]), repeats)
         return FuzzyNavigator.from_params(
-            params.take(rows), self.limits, self.rollout_config.robot.radius_m
+            params.take(rows), self.limits, self.rollout_config.robot
         )
 
     def run(

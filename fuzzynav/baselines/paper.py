@@ -15,5 +15,5 @@ __all__ = ["paper_policy"]
 def paper_policy(robot: RobotParams) -> Policy:
     """The navigator of :func:`fuzzynav.controllers.paper_baseline` for ``robot``'s limits."""
     limits = ControllerLimits(max_wheel_speed_mps=robot.max_wheel_speed_mps)
-    navigator = FuzzyNavigator.from_params(paper_baseline(), limits, robot.radius_m)
+    navigator = FuzzyNavigator.from_params(paper_baseline(), limits, robot)
     return navigator_policy(navigator)

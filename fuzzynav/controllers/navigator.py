@@ -22,19 +22,29 @@ the OAFLC the obstacle's bearing as it is:
   its path count (|lateral| < R + R_p): one beside the path does not stop the robot next to it.
   The turning part of the command is kept, so the robot can still turn away while it slows.
 - Evasion. Braking is not enough when a person who does not see the robot walks into it after
-  it has stopped for them: a differential-drive robot cannot step aside, but it can drive on
-  or back away along its heading. If a perceived mover (``EVADE_MOVER_MPS`` or faster) would
-  touch the robot standing still within ``evade_time_s`` (0: never, the paper's), the robot
-  compares three straight motions, the command as it is, ``+evade_speed_mps`` and
-  ``-evade_speed_mps``: for each, the time of its first contact with ANY perceived obstacle
-  (movers at their estimated velocities, structure behind it included, so it never backs into
-  what the 360-degree scan shows), and drives the one that touches latest (ties keep the
-  command, then forward). Contact is the discs' first touch, solved exactly
-  (:func:`contact_time`); an obstacle the robot already overlaps counts only while they close.
+  it has stopped for them: a differential-drive robot cannot step aside, but it can drive on,
+  back away, or leave the walker's lane on an arc. If a perceived mover (``EVADE_MOVER_MPS`` or
+  faster) would touch the robot standing still within ``evade_time_s`` (0: never, the paper's),
+  the robot compares the command as it is, ``+evade_speed_mps`` and ``-evade_speed_mps``
+  straight, and (``evade_turn`` > 0) the four arcs forward or back, turning left or right, whose
+  outer wheel runs at ``evade_speed_mps`` and inner wheel at ``(1 - evade_turn)`` times that:
+  for each, the time of its first contact with ANY perceived obstacle (movers at their
+  estimated velocities, structure behind it included, so it never backs into what the
+  360-degree scan shows), and drives the one that touches latest, up to ``evade_time_s`` (ties
+  keep the command, then that order). Contact is the discs' first touch, solved exactly for
+  the straight motions (:func:`contact_time`) and on a grid of ``EVADE_SAMPLE_S`` along an arc
+  (:func:`arc_contact_time`); an obstacle the robot already overlaps counts only while they
+  close. The arcs are a departure of this project's: with straight motions alone, a robot
+  backing down a corridor from a walker who keeps coming is caught where the corridor ends.
+  An evasion, once begun, goes on while some motion touches later than the command (up to
+  ``evade_time_s``), whether or not a mover still threatens: a walker's track that jumps or
+  slows for a scan would otherwise hand the robot back to a command that drives into them.
+  (The caller passes the previous step's mode.)
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,12 +68,14 @@ __all__ = [
     "FuzzyNavigator",
     "NavigatorInputs",
     "NavigatorOutput",
+    "arc_contact_time",
     "contact_time",
 ]
 
 MODE_TFLC, MODE_OAFLC, MODE_ARRIVED, MODE_STOP, MODE_EVADE = 0, 1, 2, 3, 4
 NEAR_FLOOR_M = 0.05  # clearances below this weigh as this in the blend [m]
 EVADE_MOVER_MPS = 0.1  # an obstacle this fast or faster is a mover the robot may evade [m/s]
+EVADE_SAMPLE_S = 0.05  # an evading arc's contact time is found on a grid of this [s]
 MODE_NAMES = ("TFLC", "OAFLC", "ARRIVED", "STOP", "EVADE")
 
 
@@ -97,27 +109,31 @@ class FuzzyNavigator(NavigatorScalars):
 
     The fuzzy systems and the tuned scalars (``NavigatorScalars``: gamma_m, horizon_s,
     pass_bias_m, pass_bearing_rad, obstacle_radius_m, swept_fraction, brake_time_s,
-    brake_margin_m, evade_time_s, evade_speed_mps) may carry a leading B axis (one candidate
-    controller per episode) or none (one controller for the whole batch).
+    brake_margin_m, evade_time_s, evade_speed_mps, evade_turn) may carry a leading B axis (one
+    candidate controller per episode) or none (one controller for the whole batch).
     """
 
     tflc: FuzzySystem
     oaflc: FuzzySystem
     obstacle_speed_max_mps: float = ControllerLimits.obstacle_speed_max_mps  # V_omax, Eq. (12)
     robot_radius_m: float = RobotParams.radius_m  # R_p [m]
+    track_width_m: float = RobotParams.track_width_m  # the evading arcs' turn rate [m]
 
     @staticmethod
     def from_params(
         params: ControllerParams,
         limits: ControllerLimits,
-        robot_radius_m: float = RobotParams.radius_m,
+        robot: RobotParams | None = None,
     ) -> FuzzyNavigator:
-        """The navigator of decoded parameters (a batch of them if they carry a P axis)."""
+        """The navigator of decoded parameters (a batch of them if they carry a P axis) on
+        ``robot`` (default: the nominal one)."""
+        robot = RobotParams() if robot is None else robot
         return FuzzyNavigator(
             tflc=build_tflc(params, limits),
             oaflc=build_oaflc(params, limits),
             obstacle_speed_max_mps=limits.obstacle_speed_max_mps,
-            robot_radius_m=robot_radius_m,
+            robot_radius_m=robot.radius_m,
+            track_width_m=robot.track_width_m,
             **{p.name: np.asarray(getattr(params, p.name), dtype=float)
                for p in NAVIGATOR_PARAMS},
         )
@@ -217,10 +233,11 @@ class FuzzyNavigator(NavigatorScalars):
         forward = np.minimum(forward, cap)
         return np.stack([forward - turn, forward + turn], axis=1)
 
-    def _evade(self, wheels: np.ndarray, pose: np.ndarray,
-               obstacles: ObstacleEstimates) -> tuple[np.ndarray, np.ndarray]:
+    def _evade(self, wheels: np.ndarray, pose: np.ndarray, obstacles: ObstacleEstimates,
+               evading: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(B, 2) wheel speeds with evasion (module docstring), and (B,) bool: the episode
-        evades (its wheels are then one straight speed)."""
+        evades (its wheels are then a straight motion or an arc). ``evading`` (B,) bool: it
+        evaded the step before."""
         t_e = np.asarray(self.evade_time_s, dtype=float)
         batch = wheels.shape[0]
         if not np.any(t_e > 0):
@@ -236,7 +253,8 @@ class FuzzyNavigator(NavigatorScalars):
         mover = obstacles.valid & (np.sqrt(ux * ux + uy * uy) >= EVADE_MOVER_MPS)
         t_still = np.where(mover, contact_time(along, across, u_along, u_across, reach), np.inf)
         t_e = np.broadcast_to(t_e, (batch,))
-        threat = t_still.min(axis=1) < t_e  # (B,) a mover reaches the robot standing still
+        threat = (t_still.min(axis=1) < t_e) | (evading & (t_e > 0))  # (B,) a mover reaches
+        # the robot standing still, or the evasion goes on
         if not threat.any():
             return wheels, threat
         forward = 0.5 * (wheels[:, 0] + wheels[:, 1])
@@ -247,11 +265,29 @@ class FuzzyNavigator(NavigatorScalars):
                          u_across[:, None], reach[:, None]),
             np.inf,
         ).min(axis=2)
+        moves = np.stack([np.stack([speeds[:, i]] * 2, axis=1) for i in range(3)], axis=1)
+        turn = np.broadcast_to(np.asarray(self.evade_turn, dtype=float), (batch,))
+        if np.any(turn > 0):  # the four arcs, in _ARCS' order; an episode without them: inf
+            inner = s_e * (1.0 - turn)  # (B,) [m/s]
+            arcs = np.stack([np.stack([sign * w0, sign * w1], axis=1) for sign, left_outer in _ARCS
+                             for w0, w1 in [(s_e, inner) if left_outer else (inner, s_e)]],
+                            axis=1)  # (B, 4, 2) left, right [m/s]
+            v_arc = 0.5 * (arcs[..., 0] + arcs[..., 1])
+            w_arc = (arcs[..., 1] - arcs[..., 0]) / self.track_width_m  # (B, 4) [rad/s]
+            t_arc = np.where(
+                obstacles.valid[:, None, :],
+                arc_contact_time(along[:, None], across[:, None], u_along[:, None],
+                                 u_across[:, None], reach[:, None], v_arc[..., None],
+                                 w_arc[..., None], float(t_e.max())),
+                np.inf,
+            ).min(axis=2)  # (B, 4) [s]
+            first = np.concatenate([first, np.where(turn[:, None] > 0, t_arc, -np.inf)], axis=1)
+            moves = np.concatenate([moves, arcs], axis=1)
         best = np.argmax(np.minimum(first, t_e[:, None]), axis=1)  # of equals the first: the
-        # command, then forward
+        # command, then forward, back, the arcs
         evade = threat & (best > 0)
-        v = speeds[np.arange(batch), best]
-        return np.where(evade[:, None], v[:, None], wheels), evade
+        chosen = moves[np.arange(batch), best]  # (B, 2) [m/s]
+        return np.where(evade[:, None], chosen, wheels), evade
 
     def step(
         self,
@@ -260,6 +296,7 @@ class FuzzyNavigator(NavigatorScalars):
         target_xy: np.ndarray,
         arrived: np.ndarray,
         obstacles: ObstacleEstimates,
+        prev_mode: np.ndarray | None = None,
     ) -> NavigatorOutput:
         """Wheel speeds for one control step.
 
@@ -269,6 +306,8 @@ class FuzzyNavigator(NavigatorScalars):
             target_xy: (B, 2) the current waypoint [m].
             arrived: (B,) bool, the goal is reached.
             obstacles: K perceived obstacle slots.
+            prev_mode: (B,) int, the mode this step returned the step before (None: the
+                first step), which evasion goes on from.
         """
         along, lateral = _body_frame(pose, obstacles)
         fed = self._inputs(pose, speed_mps, target_xy, obstacles, along, lateral)
@@ -283,7 +322,8 @@ class FuzzyNavigator(NavigatorScalars):
             norm = fed.weight.sum(axis=1, keepdims=True)
             wheels = np.where(engaged[:, None], total / np.where(norm > 0, norm, 1.0), wheels)
         wheels = self._brake(wheels, obstacles, along, lateral)
-        wheels, evade = self._evade(wheels, pose, obstacles)
+        evading = np.zeros(pose.shape[0], bool) if prev_mode is None else prev_mode == MODE_EVADE
+        wheels, evade = self._evade(wheels, pose, obstacles, evading)
         wheels = np.where(arrived[:, None], 0.0, wheels)
         mode = np.where(arrived, MODE_ARRIVED, np.where(
             evade, MODE_EVADE, np.where(engaged, MODE_OAFLC, MODE_TFLC)))
@@ -295,6 +335,36 @@ class FuzzyNavigator(NavigatorScalars):
 def _body_frame(pose: np.ndarray, obstacles: ObstacleEstimates) -> tuple[np.ndarray, np.ndarray]:
     """(B, K) each obstacle centre's distance along the heading and |across| it [m]."""
     return along_lateral(obstacles.centre_xy, pose[:, None, :2], pose[:, None, 2])
+
+
+# The evading arcs, (sign of the speed, left wheel outer): forward turning right, forward turning
+# left, back turning left (counter-clockwise), back turning right.
+_ARCS = ((1.0, True), (1.0, False), (-1.0, True), (-1.0, False))
+
+
+def arc_contact_time(along: np.ndarray, across: np.ndarray, u_along: np.ndarray,
+                     u_across: np.ndarray, reach: np.ndarray, v_mps: np.ndarray,
+                     omega_radps: np.ndarray, horizon_s: float) -> np.ndarray:
+    """When the robot, driving an arc of speed ``v_mps`` and turn rate ``omega_radps`` from
+    the origin of its body frame, first touches an obstacle at (along, across) [m] moving at
+    (u_along, u_across) [m/s] in that frame, at centre distance ``reach`` [m]: the first time on
+    the grid ``EVADE_SAMPLE_S, 2 EVADE_SAMPLE_S, ...`` up to ``horizon_s`` at which the discs
+    touch and close (their distance shrank since the grid's previous time), else ``inf``.
+    Broadcasts its arguments."""
+    n = max(int(math.ceil(horizon_s / EVADE_SAMPLE_S - 1e-9)), 1)
+    t = EVADE_SAMPLE_S * np.arange(n + 1)  # (S + 1,) [s]
+    shape = np.broadcast_shapes(np.shape(along), np.shape(v_mps), np.shape(omega_radps))
+    v, w = (np.broadcast_to(a, shape)[..., None] for a in (v_mps, omega_radps))
+    turn = w * t  # (..., S + 1) [rad]
+    straight = np.abs(w) < 1e-9
+    w_safe = np.where(straight, 1.0, w)
+    x = np.where(straight, v * t, v * np.sin(turn) / w_safe)  # the robot's path [m]
+    y = np.where(straight, 0.0, v * (1.0 - np.cos(turn)) / w_safe)
+    dx = np.asarray(along)[..., None] + np.asarray(u_along)[..., None] * t - x
+    dy = np.asarray(across)[..., None] + np.asarray(u_across)[..., None] * t - y
+    d = np.sqrt(dx * dx + dy * dy)  # (..., S + 1) [m]
+    hit = (d[..., 1:] <= np.asarray(reach)[..., None]) & (d[..., 1:] < d[..., :-1])
+    return np.where(hit.any(axis=-1), t[1 + np.argmax(hit, axis=-1)], np.inf)
 
 
 def contact_time(along: np.ndarray, across: np.ndarray, w_along: np.ndarray,

@@ -25,6 +25,7 @@ import numpy as np
 
 from fuzzynav.controllers.navigator import (
     EVADE_MOVER_MPS,
+    EVADE_SAMPLE_S,
     MODE_ARRIVED,
     MODE_EVADE,
     MODE_OAFLC,
@@ -74,6 +75,7 @@ class PackedNavigator:
     zone: np.ndarray  # (P, Z) the tuned scalars in fuzzynav.params.NAVIGATOR_PARAMS' order
     obstacle_speed_max_mps: float
     robot_radius_m: float
+    track_width_m: float  # the evading arcs' turn rate [m]
     any_brake: bool  # some row brakes: every row's wheels are then recomposed, as the reference
     any_evade: bool  # some row evades: evasion is then tested in every row
 
@@ -127,14 +129,15 @@ def pack(navigator: FuzzyNavigator) -> PackedNavigator:
         zone=np.ascontiguousarray(zone),
         obstacle_speed_max_mps=float(navigator.obstacle_speed_max_mps),
         robot_radius_m=float(navigator.robot_radius_m),
+        track_width_m=float(navigator.track_width_m),
         any_brake=bool((zone[:, _COLUMN["brake_time_s"]] > 0).any()),
         any_evade=bool((zone[:, _COLUMN["evade_time_s"]] > 0).any()),
     )
 
 
 def step(packed: PackedNavigator, pose: np.ndarray, speed_mps: np.ndarray,
-         target_xy: np.ndarray, arrived: np.ndarray,
-         obstacles: ObstacleEstimates) -> tuple[np.ndarray, np.ndarray]:
+         target_xy: np.ndarray, arrived: np.ndarray, obstacles: ObstacleEstimates,
+         prev_mode: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(B, 2) wheel speeds [m/s] and (B,) int8 modes of ``FuzzyNavigator.step`` (same
     arguments).
 
@@ -148,10 +151,12 @@ def step(packed: PackedNavigator, pose: np.ndarray, speed_mps: np.ndarray,
     # (TFLC's, then OAFLC's)
     f64, c = np.float64, np.ascontiguousarray
     t, o = packed.tflc, packed.oaflc
-    _step(c(pose, f64), c(speed_mps, f64), c(target_xy, f64), c(arrived, np.bool_),
+    evading = np.zeros(batch, np.bool_) if prev_mode is None else c(prev_mode == MODE_EVADE)
+    _step(c(pose, f64), c(speed_mps, f64), c(target_xy, f64), c(arrived, np.bool_), evading,
           c(obstacles.centre_xy, f64), c(obstacles.radius_m, f64), c(obstacles.velocity_xy, f64),
           c(obstacles.valid, np.bool_), packed.zone, packed.obstacle_speed_max_mps,
-          packed.robot_radius_m, float(STATIC_SPEED_MPS), packed.any_brake, packed.any_evade,
+          packed.robot_radius_m, packed.track_width_m, float(STATIC_SPEED_MPS),
+          packed.any_brake, packed.any_evade,
           t.arrays(), o.arrays(), MODE_TFLC, MODE_OAFLC, MODE_ARRIVED, MODE_EVADE, wheels, mode,
           bad)
     if bad[0] >= 0:
@@ -279,11 +284,30 @@ def _contact_time(along, across, w_along, w_across, reach) -> float:
     return 0.0 if q0 <= 0.0 else q0 / (math.sqrt(max(disc, 0.0)) - q1)
 
 
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _arc_contact_time(along, across, u_along, u_across, reach, v, w, horizon) -> float:
+    """``fuzzynav.controllers.navigator.arc_contact_time`` of one pair."""
+    n = max(int(math.ceil(horizon / EVADE_SAMPLE_S - 1e-9)), 1)
+    d_prev = math.sqrt(along * along + across * across)
+    for j in range(1, n + 1):
+        t = EVADE_SAMPLE_S * j
+        if abs(w) < 1e-9:
+            x, y = v * t, 0.0
+        else:
+            x, y = v * math.sin(w * t) / w, v * (1.0 - math.cos(w * t)) / w
+        dx, dy = along + u_along * t - x, across + u_across * t - y
+        d = math.sqrt(dx * dx + dy * dy)
+        if d <= reach and d < d_prev:
+            return t
+        d_prev = d
+    return math.inf
+
+
 @numba.njit(cache=True, error_model="numpy")
-def _evade_speed(b, px, py, cos_h, sin_h, forward, t_e, s_e, centre, radius_k, velocity,
-                 valid, robot_radius) -> float:
-    """``FuzzyNavigator._evade`` of episode b: the straight speed to evade at, or NaN (keep
-    the command)."""
+def _evade_wheels(b, px, py, cos_h, sin_h, forward, t_e, s_e, turn, track_width, centre,
+                  radius_k, velocity, valid, robot_radius, held, evading) -> bool:
+    """``FuzzyNavigator._evade`` of episode b: False to keep the command, else True with the
+    evading (left, right) wheel speeds in ``evading``; ``held``: it evaded the step before."""
     k_slots = valid.shape[1]
     t_still = math.inf
     first_fwd = first_plus = first_minus = math.inf
@@ -303,32 +327,53 @@ def _evade_speed(b, px, py, cos_h, sin_h, forward, t_e, s_e, centre, radius_k, v
                                                    reach))
         first_minus = min(first_minus, _contact_time(along, across, u_along + s_e, u_across,
                                                      reach))
-    if not t_still < t_e:
-        return math.nan
-    best, speed = min(first_fwd, t_e), math.nan
+    if not (t_still < t_e or held):
+        return False
+    best, chosen = min(first_fwd, t_e), False
     if min(first_plus, t_e) > best:
-        best, speed = min(first_plus, t_e), s_e
+        best, chosen = min(first_plus, t_e), True
+        evading[0] = evading[1] = s_e
     if min(first_minus, t_e) > best:
-        speed = -s_e
-    return speed
+        best, chosen = min(first_minus, t_e), True
+        evading[0] = evading[1] = -s_e
+    if turn > 0:  # the arcs, in the reference's _ARCS order
+        inner = s_e * (1.0 - turn)
+        for a in range(4):
+            sign = 1.0 if a < 2 else -1.0
+            left = sign * (s_e if a % 2 == 0 else inner)
+            right = sign * (inner if a % 2 == 0 else s_e)
+            v, w = 0.5 * (left + right), (right - left) / track_width
+            first = math.inf
+            for k in range(k_slots):
+                if not valid[b, k]:
+                    continue
+                rx, ry = centre[b, k, 0] - px, centre[b, k, 1] - py
+                ux, uy = velocity[b, k, 0], velocity[b, k, 1]
+                first = min(first, _arc_contact_time(
+                    cos_h * rx + sin_h * ry, cos_h * ry - sin_h * rx, cos_h * ux + sin_h * uy,
+                    cos_h * uy - sin_h * ux, radius_k[b, k] + robot_radius, v, w, t_e))
+            if min(first, t_e) > best:
+                best, chosen = min(first, t_e), True
+                evading[0], evading[1] = left, right
+    return chosen
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _step(pose, speed, target, arrived, centre, radius_k, velocity, valid, zone, v_omax,
-          robot_radius, static_speed, any_brake, any_evade, tflc, oaflc, mode_tflc, mode_oaflc,
-          mode_arrived, mode_evade, wheels, mode, bad):
+def _step(pose, speed, target, arrived, held, centre, radius_k, velocity, valid, zone, v_omax,
+          robot_radius, track_width, static_speed, any_brake, any_evade, tflc, oaflc, mode_tflc,
+          mode_oaflc, mode_arrived, mode_evade, wheels, mode, bad):
     batch, k_slots = valid.shape
     z_rows = zone.shape[0]
     n_t_in = tflc[0].shape[0]
     t_scratch, o_scratch = _scratch(tflc), _scratch(oaflc)
     x_t, x_o = np.empty(2), np.empty(3)
-    out, blend = np.empty(2), np.empty(2)
+    out, blend, evading = np.empty(2), np.empty(2), np.empty(2)
     for b in range(batch):
         z = zone[b % z_rows]
         # NAVIGATOR_PARAMS' order (pack); tests/sim/test_numba_navigator.py holds the two to it
         gamma, horizon, bias, least = z[0], z[1], z[2], z[3]
         r_o, kappa, brake, margin = z[4], z[5], z[6], z[7]
-        t_evade, s_evade = z[8], z[9]
+        t_evade, s_evade, q_evade = z[8], z[9], z[10]
         px, py, heading = pose[b, 0], pose[b, 1], pose[b, 2]
         cos_h, sin_h = math.cos(heading), math.sin(heading)
         robot_speed = max(speed[b], 0.0)
@@ -400,15 +445,16 @@ def _step(pose, speed, target, arrived, centre, radius_k, velocity, valid, zone,
             forward = min(0.5 * (left + right), cap)
             turn = 0.5 * (right - left)
             left, right = forward - turn, forward + turn
-        evading = math.nan
-        if any_evade and t_evade > 0:  # straight on, or back, when a mover would hit
-            evading = _evade_speed(b, px, py, cos_h, sin_h, 0.5 * (left + right), t_evade,
-                                   s_evade, centre, radius_k, velocity, valid, robot_radius)
+        evades = False
+        if any_evade and t_evade > 0:  # on, back or aside, when a mover would hit
+            evades = _evade_wheels(b, px, py, cos_h, sin_h, 0.5 * (left + right), t_evade,
+                                   s_evade, q_evade, track_width, centre, radius_k, velocity,
+                                   valid, robot_radius, held[b], evading)
         if arrived[b]:
             wheels[b, 0] = wheels[b, 1] = 0.0
             mode[b] = mode_arrived
-        elif not math.isnan(evading):
-            wheels[b, 0] = wheels[b, 1] = evading
+        elif evades:
+            wheels[b, 0], wheels[b, 1] = evading[0], evading[1]
             mode[b] = mode_evade
         else:
             wheels[b, 0], wheels[b, 1] = left, right

@@ -57,14 +57,15 @@ def navigator_policy(navigator: FuzzyNavigator,
         def compiled(obs: Observation) -> Action:
             speed = obs.est_wheel_speeds_mps.mean(axis=1)  # V_p [m/s]
             wheels, mode = _numba_navigator.step(packed, obs.est_pose, speed, obs.target_xy,
-                                                 obs.arrived, obs.obstacles)
+                                                 obs.arrived, obs.obstacles, obs.prev_mode)
             return Action(wheel_speeds_mps=wheels, mode=mode)
 
         return compiled
 
     def policy(obs: Observation) -> Action:
         speed = obs.est_wheel_speeds_mps.mean(axis=1)  # V_p [m/s]
-        out = navigator.step(obs.est_pose, speed, obs.target_xy, obs.arrived, obs.obstacles)
+        out = navigator.step(obs.est_pose, speed, obs.target_xy, obs.arrived, obs.obstacles,
+                             obs.prev_mode)
         return Action(wheel_speeds_mps=out.wheel_speeds_mps, mode=out.mode)
 
     return policy

@@ -1,5 +1,5 @@
-"""Evasion: when a mover would reach the robot standing still, the robot drives straight on or
-backs away, whichever touches anything latest (``FuzzyNavigator._evade``).
+"""Evasion: when a mover would reach the robot standing still, the robot drives straight on,
+backs away or leaves on an arc, whichever touches anything latest (``FuzzyNavigator._evade``).
 
 The robot stands at the origin heading +x (radius 0.2 m); obstacles are discs of 0.25 m, so
 contact is at a centre distance of 0.45 m.
@@ -11,9 +11,15 @@ import dataclasses
 import math
 
 import numpy as np
+import pytest
 
 from fuzzynav.controllers import MODE_EVADE, MODE_OAFLC, MODE_TFLC, FuzzyNavigator, paper_baseline
-from fuzzynav.controllers.navigator import EVADE_MOVER_MPS, contact_time
+from fuzzynav.controllers.navigator import (
+    EVADE_MOVER_MPS,
+    EVADE_SAMPLE_S,
+    arc_contact_time,
+    contact_time,
+)
 from fuzzynav.params import ParamCodec
 from tests.controllers.test_navigator import _obstacles, _random_scene
 
@@ -25,11 +31,28 @@ NOT_ARRIVED = np.array([False])
 RADIUS = 0.25  # [m]
 
 
-def _evading(time_s: float = 2.0, speed_mps: float = 0.3, brake_s: float = 1.0):
+def _evading(time_s: float = 2.0, speed_mps: float = 0.3, brake_s: float = 1.0,
+             turn: float = 0.0):
     params = dataclasses.replace(paper_baseline(), evade_time_s=np.array(time_s),
                                  evade_speed_mps=np.array(speed_mps),
-                                 brake_time_s=np.array(brake_s))
+                                 brake_time_s=np.array(brake_s), evade_turn=np.array(turn))
     return FuzzyNavigator.from_params(params, LIMITS)
+
+
+def _arc_contact_by_loop(p, u, reach, v, w, horizon_s) -> float:
+    """The arc's first grid time at which the discs touch and close, one time at a time."""
+    d_prev = math.hypot(*p)
+    for j in range(1, max(math.ceil(horizon_s / EVADE_SAMPLE_S - 1e-9), 1) + 1):
+        t = j * EVADE_SAMPLE_S
+        if w == 0.0:
+            x, y = v * t, 0.0
+        else:
+            x, y = v * math.sin(w * t) / w, v * (1.0 - math.cos(w * t)) / w
+        d = math.hypot(p[0] + u[0] * t - x, p[1] + u[1] * t - y)
+        if d <= reach and d < d_prev:
+            return t
+        d_prev = d
+    return math.inf
 
 
 def _contact_by_marching(p, w, reach, horizon_s=50.0, dt=1e-4) -> float:
@@ -60,6 +83,68 @@ def test_contact_time_equals_marching_along_the_relative_motion() -> None:
             assert abs(exact - marched) <= 2e-4, (p, w, reach, exact, marched)
             hits += 1
     assert 20 < hits < 280  # both outcomes were exercised
+
+
+def test_arc_contact_time_equals_a_loop_and_on_a_straight_arc_the_exact_contact():
+    """On random pairs the vectorised arc contact equals the loop; on an arc without a turn it
+    is the exact contact time rounded up to the grid (or both never)."""
+    rng = np.random.default_rng(1)
+    p, u = rng.uniform(-2, 2, (400, 2)), rng.uniform(-0.4, 0.4, (400, 2))
+    reach, v = rng.uniform(0.3, 0.8, 400), rng.uniform(-0.6, 0.6, 400)
+    w = np.where(rng.random(400) < 0.25, 0.0, rng.uniform(-1.5, 1.5, 400))
+    got = arc_contact_time(p[:, 0], p[:, 1], u[:, 0], u[:, 1], reach, v, w, 3.0)
+    want = [_arc_contact_by_loop(p[i], u[i], reach[i], v[i], w[i], 3.0) for i in range(400)]
+    np.testing.assert_array_equal(got, want)
+    assert 40 < np.isfinite(got).sum() < 360  # both outcomes were exercised
+    straight = (w == 0.0) & (np.hypot(p[:, 0], p[:, 1]) > reach)
+    exact = contact_time(p[:, 0], p[:, 1], u[:, 0] - v, u[:, 1], reach)[straight]
+    sampled = got[straight]
+    soon = exact <= 3.0 - EVADE_SAMPLE_S
+    assert np.all(sampled[soon] >= exact[soon] - 1e-12)
+    assert np.all(sampled[soon] <= exact[soon] + EVADE_SAMPLE_S + 1e-12)
+    assert np.all(np.isinf(sampled[np.isinf(exact)]))
+
+
+def test_a_walker_coming_down_a_corridor_is_evaded_on_an_arc_away_from_the_wall() -> None:
+    """A walker 1.3 m ahead comes at 0.3 m/s (it would reach the robot standing still in
+    2.8 s); a box 0.55 m behind and a wall of boxes 0.55 m to the right. Driving on meets the
+    walker, backing meets the box: with straight motions alone the robot keeps its command and
+    is hit. With arcs it turns away to the left, the only side that is free, and its arc meets
+    nothing within evade_time_s."""
+    centres = [[1.3, 0.0], [-0.55, 0.0], [-0.3, -0.55], [0.2, -0.55], [0.7, -0.55]]
+    moving = [[-0.3, 0.0]] + [[0.0, 0.0]] * 4
+    obs = _obstacles(centres, moving, radius=RADIUS)
+    straight = _evading(time_s=3.0, speed_mps=0.5).step(POSE, STILL, TARGET, NOT_ARRIVED, obs)
+    assert straight.mode[0] != MODE_EVADE
+    arcs = _evading(time_s=3.0, speed_mps=0.5, turn=0.7)
+    out = arcs.step(POSE, STILL, TARGET, NOT_ARRIVED, obs)
+    assert out.mode[0] == MODE_EVADE
+    left, right = out.wheel_speeds_mps[0]
+    assert right == 0.5 and left == pytest.approx(0.15)  # forward turning left, outer 0.5 m/s
+    c, u = np.array(centres), np.array(moving)
+    hit = arc_contact_time(c[:, 0], c[:, 1], u[:, 0], u[:, 1], RADIUS + 0.2, 0.5 * (left + right),
+                           (right - left) / arcs.track_width_m, 3.0)
+    assert np.all(np.isinf(hit))
+
+
+def test_an_evasion_goes_on_while_its_walker_looks_still_and_ends_when_the_way_is_clear() -> None:
+    """A walker 0.9 m ahead comes at 0.3 m/s: the robot backs away. On the next scan the
+    walker's track has slowed to nothing (a jump in its fitted centre): a robot that begins to
+    evade only for movers would drive on at it, one that evaded the step before backs on.
+    With the walker gone the command touches nothing, and the evasion ends."""
+    nav = _evading(time_s=2.5, speed_mps=0.4)
+    coming = _obstacles([[0.9, 0.0]], [[-0.3, 0.0]], radius=RADIUS)
+    first = nav.step(POSE, STILL, TARGET, NOT_ARRIVED, coming)
+    assert first.mode[0] == MODE_EVADE and np.all(first.wheel_speeds_mps < 0)
+    still = _obstacles([[0.9, 0.0]], [[0.0, 0.0]], radius=RADIUS)
+    fresh = nav.step(POSE, STILL, TARGET, NOT_ARRIVED, still, first.mode)
+    assert fresh.mode[0] == MODE_EVADE
+    np.testing.assert_array_equal(fresh.wheel_speeds_mps, [[-0.4, -0.4]])
+    again = nav.step(POSE, STILL, TARGET, NOT_ARRIVED, still, np.array([MODE_OAFLC]))
+    assert again.mode[0] != MODE_EVADE and np.all(again.wheel_speeds_mps.sum() > 0)
+    gone = _obstacles([[9.0, 9.0]], [[0.0, 0.0]], radius=RADIUS)
+    clear = nav.step(POSE, STILL, TARGET, NOT_ARRIVED, gone, first.mode)
+    assert clear.mode[0] == MODE_TFLC
 
 
 def test_contact_time_of_overlapping_discs_is_zero_while_closing_and_never_while_opening():
@@ -121,13 +206,18 @@ def test_no_evasion_when_off_far_static_or_slow() -> None:
         np.testing.assert_array_equal(out.wheel_speeds_mps, ref.wheel_speeds_mps)
 
 
-def test_evasion_equals_a_scalar_reference_on_random_scenes() -> None:
+@pytest.mark.parametrize("turn", [0.0, 0.6])
+def test_evasion_equals_a_scalar_reference_on_random_scenes(turn: float) -> None:
     """Random poses, obstacles and commands, worked out one episode and one obstacle at a time:
-    the threat test, the three straight motions and the latest first contact."""
+    the threat test, the three straight motions (and the four arcs) and the latest first
+    contact."""
     rng = np.random.default_rng(5)
     time_s, speed_mps = 2.5, 0.25
-    nav, plain = _evading(time_s, speed_mps), _evading(0.0, speed_mps)
-    evaded = 0
+    nav, plain = _evading(time_s, speed_mps, turn=turn), _evading(0.0, speed_mps)
+    inner = speed_mps * (1.0 - turn)
+    arcs = [(speed_mps, inner), (inner, speed_mps), (-speed_mps, -inner), (-inner, -speed_mps)]
+    moves = [(v, v) for v in (0.0, speed_mps, -speed_mps)] + (arcs if turn > 0 else [])
+    evaded = arced = 0
     for _ in range(40):
         pose, _, target, _, obs = _random_scene(rng, 4, 5)
         speed = rng.uniform(0.0, 0.2, 4)
@@ -138,8 +228,8 @@ def test_evasion_equals_a_scalar_reference_on_random_scenes() -> None:
             x, y, th = pose[i]
             c, s = math.cos(th), math.sin(th)
             forward = base[i].mean()
-            candidates = [forward, speed_mps, -speed_mps]
-            first = [math.inf] * 3
+            candidates = [(forward, forward)] + moves[1:]
+            first = [math.inf] * len(candidates)
             still = math.inf
             for k in range(obs.valid.shape[1]):
                 if not obs.valid[i, k]:
@@ -151,16 +241,20 @@ def test_evasion_equals_a_scalar_reference_on_random_scenes() -> None:
                 reach = obs.radius_m[i, k] + 0.2
                 if math.hypot(ux, uy) >= EVADE_MOVER_MPS:
                     still = min(still, float(contact_time(*p, *u, reach)))
-                for j, v in enumerate(candidates):
+                for j, (lw, rw) in enumerate(candidates):
+                    v, w = 0.5 * (lw + rw), (rw - lw) / nav.track_width_m
                     first[j] = min(first[j], float(contact_time(p[0], p[1], u[0] - v, u[1],
-                                                                reach)))
+                                                                reach)) if j < 3 else
+                                   _arc_contact_by_loop(p, u, reach, v, w, time_s))
             scores = [min(f, time_s) for f in first]
-            best = max(range(3), key=lambda j: (scores[j], -j))
+            best = max(range(len(candidates)), key=lambda j: (scores[j], -j))
             if still < time_s and best > 0:
                 evaded += 1
+                arced += best >= 3
                 assert out.mode[i] == MODE_EVADE
-                np.testing.assert_allclose(out.wheel_speeds_mps[i], [candidates[best]] * 2)
+                np.testing.assert_allclose(out.wheel_speeds_mps[i], candidates[best])
             else:
                 assert out.mode[i] != MODE_EVADE
                 np.testing.assert_allclose(out.wheel_speeds_mps[i], base[i], atol=1e-12)
     assert evaded > 5  # evasion was exercised
+    assert (arced > 2) == (turn > 0)  # ... on arcs too, where there are arcs

@@ -9,7 +9,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from fuzzynav.controllers import MODE_OAFLC, FuzzyNavigator, ObstacleEstimates, paper_baseline
+from fuzzynav.controllers import (
+    MODE_EVADE,
+    MODE_OAFLC,
+    FuzzyNavigator,
+    ObstacleEstimates,
+    paper_baseline,
+)
 from fuzzynav.params import ParamCodec
 from fuzzynav.sim.backend import numba_available
 from fuzzynav.sim.policies import navigator_policy
@@ -23,7 +29,8 @@ CODEC = ParamCodec()
 
 
 def _scene(rng: np.random.Generator, b: int, k: int):
-    """Obstacles all around, half of them moving, some slots empty, a few episodes arrived."""
+    """Obstacles all around, half of them moving, some slots empty, a few episodes arrived, a
+    third evading the step before."""
     pose = np.column_stack([rng.uniform(-2, 2, (b, 2)), rng.uniform(-4, 4, b)])
     speed = rng.uniform(-0.1, 0.6, b)  # [m/s], reversing too
     target = rng.uniform(-5, 5, (b, 2))
@@ -35,7 +42,8 @@ def _scene(rng: np.random.Generator, b: int, k: int):
         velocity_xy=rng.normal(0.0, 0.4, (b, k, 2)) * moving,
         valid=rng.random((b, k)) < 0.8,
     )
-    return pose, speed, target, arrived, obs
+    prev_mode = np.where(rng.random(b) < 1 / 3, MODE_EVADE, MODE_OAFLC).astype(np.int8)
+    return pose, speed, target, arrived, obs, prev_mode
 
 
 def _assert_same_step(nav: FuzzyNavigator, rng: np.random.Generator, b: int, k: int,
@@ -88,7 +96,7 @@ def test_a_non_finite_input_is_an_error_naming_it():
     from fuzzynav.sim import _numba_navigator
 
     nav = FuzzyNavigator.from_params(paper_baseline(), CODEC.limits)
-    pose, speed, target, arrived, obs = _scene(np.random.default_rng(3), 4, 3)
+    pose, speed, target, arrived, obs, _ = _scene(np.random.default_rng(3), 4, 3)
     target[2, 0] = np.nan
     with pytest.raises(ValueError, match="tflc.*'error_angle'.*episode 2"):
         _numba_navigator.step(_numba_navigator.pack(nav), pose, speed, target, arrived, obs)
