@@ -326,8 +326,10 @@ def step(config: RolloutConfig, world: World, state: SimState, policy: Policy,
     est_wheels = dticks * robot.metres_per_tick / dt
 
     t_next = (state.k + 1) * dt
-    # 7. An obstacle does not appear on top of the robot (nobody drops a pallet onto it): its
-    # appearance waits, a period at a time, until the robot is clear of it.
+    # 7. An obstacle does not appear on top of the robot (nobody drops a pallet onto it), nor
+    # closer than the robot's stopping distance (a pallet 2 cm in front of a robot at 0.5 m/s
+    # is a collision that no controller can avoid): its appearance waits, a period at a time,
+    # until the robot's disc is that far from it.
     # Reactive pedestrians see the robot where it was at t, driving at its wheels' speed then.
     delay = state.appear_delay_s
     heading = np.stack(cos_sin(state.pose[:, 2]), axis=-1)  # the same bits on every CPU
@@ -338,7 +340,10 @@ def step(config: RolloutConfig, world: World, state: SimState, policy: Policy,
     appearing = obs_next.active & ~state.obstacles.active  # (B, K)
     if appearing.any():
         reach = np.hypot(*(obs_next.centre_xy - pose[:, None, :2]).transpose(2, 0, 1))
-        blocked = appearing & (reach <= obs_next.radius_m + robot.radius_m)
+        speed = np.abs(wheels.mean(axis=1))  # (B,) [m/s]
+        decel = robot.max_wheel_accel_mps2 * (1.0 if accel is None else np.asarray(accel))
+        stopping = speed * dt + speed * speed / (2.0 * decel)  # (B,) [m]
+        blocked = appearing & (reach <= obs_next.radius_m + robot.radius_m + stopping[:, None])
         if blocked.any():
             delay = delay + np.where(blocked, dt, 0.0)
             obs_next = replace(obs_next, active=obs_next.active & ~blocked)

@@ -137,6 +137,31 @@ def test_an_obstacle_does_not_appear_on_top_of_the_robot():
     assert gap > 0.3 + 0.2  # clear of the robot when it appeared
 
 
+def test_an_obstacle_does_not_appear_inside_the_robots_stopping_distance():
+    """A box due 3 cm from the disc of a robot driving at 0.5 m/s: no controller could stop in
+    time, so it appears only once the robot's disc is its stopping distance away."""
+    from fuzzynav.robot import RobotParams
+    from fuzzynav.sim.policies import go_to_target_policy
+    from fuzzynav.sim.rollout import RolloutConfig, rollout
+    from fuzzynav.sim.scenarios import ObstacleSpec, episode
+
+    robot = RobotParams()
+    box = ObstacleSpec((1.05, 0.5), 0.3, t_appear_s=2.0)  # beside the path, just ahead then
+    world = episode(np.zeros((0, 4)), [box], (0.0, 0.0, 0.0), [(6.0, 0.0)],
+                    (-2.0, -3.0, 8.0, 3.0))
+    config = RolloutConfig(max_time_s=6.0, record=True, sensor_noise=False)
+    result = rollout(world, go_to_target_policy(speed_mps=0.5), config, rng=0)
+    active = result.trajectory.obstacle_active[0, :, 0]
+    first = int(np.argmax(active))
+    assert active.any() and first * 0.1 > 2.0 + 1e-9  # it did appear, later than due
+    v = 0.5  # the policy's cruise speed, reached long before [m/s]
+    stopping = v * 0.1 + v * v / (2 * robot.max_wheel_accel_mps2)  # [m]
+    was = np.hypot(*(result.trajectory.pose[0, 20, :2] - np.array([1.05, 0.5])))
+    assert 0.3 + 0.2 < was < 0.3 + 0.2 + stopping  # when due: clear, but too close to stop
+    gap = np.hypot(*(result.trajectory.pose[0, first, :2] - np.array([1.05, 0.5])))
+    assert gap > 0.3 + 0.2 + stopping - 0.06  # one period of travel at most inside it
+
+
 def test_the_backend_is_resolved_once_per_rollout(monkeypatch):
     """A rollout picks its kernel table once; no kernel resolves the backend again per call."""
     import fuzzynav.sim.kernels as kernels
