@@ -73,7 +73,8 @@ class PerceptionParams:
     min_radius_m: float = 0.05  # smallest circle fitted to a cluster [m]
     max_radius_m: float = 0.5  # largest circle of a chain along structure [m]
     max_object_radius_m: float = 1.0  # largest circle of a cluster shorter than structure [m]
-    structure_extent_m: float = 1.5  # clusters longer than this are static structure [m]
+    structure_extent_m: float = 2.3  # clusters longer than this are static structure [m]: longer
+    # than any mover (a forklift is 2 m), whose velocity would otherwise be held at zero
     gate_m: float = 0.5  # association gate around a track's predicted centre [m]
     centre_noise_std_m: float = 0.03  # std of a fitted centre, per axis [m]
     accel_noise_mps2: float = 0.15  # std of an obstacle's acceleration, per axis [m/s^2]
