@@ -355,7 +355,10 @@ controller:
     - 3.0
     evade_speed_mps:
     - 0.0
-    - 0.5
+    - 0.6
+    evade_turn:
+    - 0.0
+    - 1.0
 cost:
   path_ratio: 1.0
   collision: 40.0
@@ -370,7 +373,7 @@ search:
     sigma0: 0.15
     separable: null
     separable_above_dim: 100
-  generations: 75
+  generations: 65
   population: 20
   seed: 0
   objectives:
@@ -401,7 +404,7 @@ simulation:
     min_radius_m: 0.05
     max_radius_m: 0.5
     max_object_radius_m: 1.0
-    structure_extent_m: 1.5
+    structure_extent_m: 2.3
     gate_m: 0.5
     centre_noise_std_m: 0.03
     accel_noise_mps2: 0.15
@@ -426,5 +429,20 @@ simulation:
     - 0.0
     - 0.1
     n_beams: null
+  social:
+    relaxation_time_s: 0.5
+    goal_threshold_m: 0.2
+    social_factor: 5.1
+    lambda_importance: 2.0
+    gamma: 0.35
+    n: 2.0
+    n_prime: 3.0
+    obstacle_factor: 10.0
+    obstacle_sigma_m: 0.2
+    obstacle_threshold_m: 3.0
+    wall_resolution_per_m: 10.0
+    group_repulsive_threshold_m: 0.55
+    arrive_m: 0.5
+    goal_switch_m: 0.6
 n_jobs: 2
 results_dir: runs
