@@ -133,7 +133,10 @@ controller:
     - 3.0
     evade_speed_mps:
     - 0.0
-    - 0.5
+    - 0.6
+    evade_turn:
+    - 0.0
+    - 1.0
 cost:
   path_ratio: 1.0
   collision: 40.0
@@ -179,7 +182,7 @@ simulation:
     min_radius_m: 0.05
     max_radius_m: 0.5
     max_object_radius_m: 1.0
-    structure_extent_m: 1.5
+    structure_extent_m: 2.3
     gate_m: 0.5
     centre_noise_std_m: 0.03
     accel_noise_mps2: 0.15
