@@ -265,13 +265,13 @@ class FuzzyNavigator(NavigatorScalars):
                          u_across[:, None], reach[:, None]),
             np.inf,
         ).min(axis=2)
-        moves = np.stack([np.stack([speeds[:, i]] * 2, axis=1) for i in range(3)], axis=1)
+        moves = np.repeat(speeds[..., None], 2, axis=2)  # (B, 3, 2) left, right [m/s]
         turn = np.broadcast_to(np.asarray(self.evade_turn, dtype=float), (batch,))
-        if np.any(turn > 0):  # the four arcs, in _ARCS' order; an episode without them: inf
+        if np.any(turn > 0):  # the four arcs; an episode without them: -inf, never chosen
             inner = s_e * (1.0 - turn)  # (B,) [m/s]
-            arcs = np.stack([np.stack([sign * w0, sign * w1], axis=1) for sign, left_outer in _ARCS
-                             for w0, w1 in [(s_e, inner) if left_outer else (inner, s_e)]],
-                            axis=1)  # (B, 4, 2) left, right [m/s]
+            # forward turning right, forward turning left, back turning left, back turning right
+            arcs = np.moveaxis(np.array([[s_e, inner], [inner, s_e], [-s_e, -inner],
+                                         [-inner, -s_e]]), -1, 0)  # (B, 4, 2) left, right [m/s]
             v_arc = 0.5 * (arcs[..., 0] + arcs[..., 1])
             w_arc = (arcs[..., 1] - arcs[..., 0]) / self.track_width_m  # (B, 4) [rad/s]
             t_arc = np.where(
@@ -337,11 +337,6 @@ def _body_frame(pose: np.ndarray, obstacles: ObstacleEstimates) -> tuple[np.ndar
     return along_lateral(obstacles.centre_xy, pose[:, None, :2], pose[:, None, 2])
 
 
-# The evading arcs, (sign of the speed, left wheel outer): forward turning right, forward turning
-# left, back turning left (counter-clockwise), back turning right.
-_ARCS = ((1.0, True), (1.0, False), (-1.0, True), (-1.0, False))
-
-
 def arc_contact_time(along: np.ndarray, across: np.ndarray, u_along: np.ndarray,
                      u_across: np.ndarray, reach: np.ndarray, v_mps: np.ndarray,
                      omega_radps: np.ndarray, horizon_s: float) -> np.ndarray:
@@ -353,9 +348,8 @@ def arc_contact_time(along: np.ndarray, across: np.ndarray, u_along: np.ndarray,
     Broadcasts its arguments."""
     n = max(int(math.ceil(horizon_s / EVADE_SAMPLE_S - 1e-9)), 1)
     t = EVADE_SAMPLE_S * np.arange(n + 1)  # (S + 1,) [s]
-    shape = np.broadcast_shapes(np.shape(along), np.shape(v_mps), np.shape(omega_radps))
-    v, w = (np.broadcast_to(a, shape)[..., None] for a in (v_mps, omega_radps))
-    turn = w * t  # (..., S + 1) [rad]
+    v, w = np.asarray(v_mps)[..., None], np.asarray(omega_radps)[..., None]
+    turn = w * t  # (..., S + 1) [rad], the robot's path once per arc, not per obstacle
     straight = np.abs(w) < 1e-9
     w_safe = np.where(straight, 1.0, w)
     x = np.where(straight, v * t, v * np.sin(turn) / w_safe)  # the robot's path [m]

@@ -285,32 +285,40 @@ def _contact_time(along, across, w_along, w_across, reach) -> float:
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _arc_contact_time(along, across, u_along, u_across, reach, v, w, horizon) -> float:
-    """``fuzzynav.controllers.navigator.arc_contact_time`` of one pair."""
-    n = max(int(math.ceil(horizon / EVADE_SAMPLE_S - 1e-9)), 1)
-    d_prev = math.sqrt(along * along + across * across)
-    for j in range(1, n + 1):
+def _arc_contact_time(seen, n_seen, v, w, horizon, d_prev) -> float:
+    """``fuzzynav.controllers.navigator.arc_contact_time`` of the arc (v, w), the least over
+    the ``n_seen`` obstacles in ``seen`` (along, across, u_along, u_across, reach each): the
+    robot's path is worked out once a grid time, and the first time any obstacle touches and
+    closes is the least of their first times. ``d_prev`` (K,) scratch."""
+    for k in range(n_seen):
+        d_prev[k] = math.sqrt(seen[k, 0] * seen[k, 0] + seen[k, 1] * seen[k, 1])
+    for j in range(1, max(int(math.ceil(horizon / EVADE_SAMPLE_S - 1e-9)), 1) + 1):
         t = EVADE_SAMPLE_S * j
         if abs(w) < 1e-9:
             x, y = v * t, 0.0
         else:
             x, y = v * math.sin(w * t) / w, v * (1.0 - math.cos(w * t)) / w
-        dx, dy = along + u_along * t - x, across + u_across * t - y
-        d = math.sqrt(dx * dx + dy * dy)
-        if d <= reach and d < d_prev:
+        hit = False
+        for k in range(n_seen):
+            dx, dy = seen[k, 0] + seen[k, 2] * t - x, seen[k, 1] + seen[k, 3] * t - y
+            d = math.sqrt(dx * dx + dy * dy)
+            hit |= d <= seen[k, 4] and d < d_prev[k]
+            d_prev[k] = d
+        if hit:
             return t
-        d_prev = d
     return math.inf
 
 
 @numba.njit(cache=True, error_model="numpy")
 def _evade_wheels(b, px, py, cos_h, sin_h, forward, t_e, s_e, turn, track_width, centre,
-                  radius_k, velocity, valid, robot_radius, held, evading) -> bool:
+                  radius_k, velocity, valid, robot_radius, held, evading, seen, d_prev) -> bool:
     """``FuzzyNavigator._evade`` of episode b: False to keep the command, else True with the
-    evading (left, right) wheel speeds in ``evading``; ``held``: it evaded the step before."""
+    evading (left, right) wheel speeds in ``evading``; ``held``: it evaded the step before.
+    ``seen`` (K, 5) and ``d_prev`` (K,) are scratch for the arcs."""
     k_slots = valid.shape[1]
     t_still = math.inf
     first_fwd = first_plus = first_minus = math.inf
+    n_seen = 0
     for k in range(k_slots):
         if not valid[b, k]:
             continue
@@ -319,6 +327,9 @@ def _evade_wheels(b, px, py, cos_h, sin_h, forward, t_e, s_e, turn, track_width,
         ux, uy = velocity[b, k, 0], velocity[b, k, 1]
         u_along, u_across = cos_h * ux + sin_h * uy, cos_h * uy - sin_h * ux
         reach = radius_k[b, k] + robot_radius
+        seen[n_seen, 0], seen[n_seen, 1], seen[n_seen, 2] = along, across, u_along
+        seen[n_seen, 3], seen[n_seen, 4] = u_across, reach
+        n_seen += 1
         if math.sqrt(ux * ux + uy * uy) >= EVADE_MOVER_MPS:
             t_still = min(t_still, _contact_time(along, across, u_along, u_across, reach))
         first_fwd = min(first_fwd, _contact_time(along, across, u_along - forward, u_across,
@@ -336,22 +347,15 @@ def _evade_wheels(b, px, py, cos_h, sin_h, forward, t_e, s_e, turn, track_width,
     if min(first_minus, t_e) > best:
         best, chosen = min(first_minus, t_e), True
         evading[0] = evading[1] = -s_e
-    if turn > 0:  # the arcs, in the reference's _ARCS order
+    if turn > 0:  # the arcs, in the reference's order: forward turning right, forward
+        # turning left, back turning left, back turning right
         inner = s_e * (1.0 - turn)
         for a in range(4):
             sign = 1.0 if a < 2 else -1.0
             left = sign * (s_e if a % 2 == 0 else inner)
             right = sign * (inner if a % 2 == 0 else s_e)
             v, w = 0.5 * (left + right), (right - left) / track_width
-            first = math.inf
-            for k in range(k_slots):
-                if not valid[b, k]:
-                    continue
-                rx, ry = centre[b, k, 0] - px, centre[b, k, 1] - py
-                ux, uy = velocity[b, k, 0], velocity[b, k, 1]
-                first = min(first, _arc_contact_time(
-                    cos_h * rx + sin_h * ry, cos_h * ry - sin_h * rx, cos_h * ux + sin_h * uy,
-                    cos_h * uy - sin_h * ux, radius_k[b, k] + robot_radius, v, w, t_e))
+            first = _arc_contact_time(seen, n_seen, v, w, t_e, d_prev)
             if min(first, t_e) > best:
                 best, chosen = min(first, t_e), True
                 evading[0], evading[1] = left, right
@@ -368,6 +372,7 @@ def _step(pose, speed, target, arrived, held, centre, radius_k, velocity, valid,
     t_scratch, o_scratch = _scratch(tflc), _scratch(oaflc)
     x_t, x_o = np.empty(2), np.empty(3)
     out, blend, evading = np.empty(2), np.empty(2), np.empty(2)
+    seen, d_prev = np.empty((k_slots, 5)), np.empty(k_slots)  # the arcs' scratch
     for b in range(batch):
         z = zone[b % z_rows]
         # NAVIGATOR_PARAMS' order (pack); tests/sim/test_numba_navigator.py holds the two to it
@@ -449,7 +454,7 @@ def _step(pose, speed, target, arrived, held, centre, radius_k, velocity, valid,
         if any_evade and t_evade > 0:  # on, back or aside, when a mover would hit
             evades = _evade_wheels(b, px, py, cos_h, sin_h, 0.5 * (left + right), t_evade,
                                    s_evade, q_evade, track_width, centre, radius_k, velocity,
-                                   valid, robot_radius, held[b], evading)
+                                   valid, robot_radius, held[b], evading, seen, d_prev)
         if arrived[b]:
             wheels[b, 0] = wheels[b, 1] = 0.0
             mode[b] = mode_arrived
