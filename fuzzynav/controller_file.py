@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from fuzzynav.controllers.navigator import FuzzyNavigator
+from fuzzynav.controllers.recovery import RecoveryParams
 from fuzzynav.fis import FuzzySystem, OutputVariable, Variable, evaluate, mf_kind
 from fuzzynav.params import (
     NAVIGATOR_PARAMS,
@@ -82,6 +83,7 @@ class ControllerFile:
     tflc: FuzzySystem
     oaflc: FuzzySystem
     perception: dict[str, Any] = field(default_factory=dict)  # fuzzynav.sim.perception params
+    recovery: RecoveryParams = field(default_factory=RecoveryParams)  # detours when stalled
     symmetric: bool = True  # the file claims left/right mirror symmetry; loading checks it
     provenance: dict[str, Any] = field(default_factory=dict)  # config, seed, metrics, versions
 
@@ -108,7 +110,7 @@ class ControllerFile:
         nav = self.navigation
         return replace(base or RolloutConfig(), robot=self.robot, lidar=self.lidar,
                        perception=self.perception_params(), reach_m=nav.waypoint_reach_m,
-                       goal_tolerance_m=nav.goal_tolerance_m)
+                       goal_tolerance_m=nav.goal_tolerance_m, recovery=self.recovery)
 
     @staticmethod
     def settings_of(config: RolloutConfig) -> dict[str, Any]:
@@ -119,7 +121,8 @@ class ControllerFile:
                       if k not in ("range_min_m", "range_max_m")}
         return {"robot": config.robot, "lidar": config.lidar, "perception": perception,
                 "navigation": NavigationParams(waypoint_reach_m=config.reach_m,
-                                               goal_tolerance_m=config.goal_tolerance_m)}
+                                               goal_tolerance_m=config.goal_tolerance_m),
+                "recovery": config.recovery}
 
     @staticmethod
     def from_params(
@@ -130,6 +133,7 @@ class ControllerFile:
         navigation: NavigationParams | None = None,
         perception: dict[str, Any] | None = None,
         provenance: dict[str, Any] | None = None,
+        recovery: RecoveryParams | None = None,
     ) -> ControllerFile:
         """A file for one decoded controller (no batch axis); its unit vector goes in provenance."""
         from fuzzynav.controllers.oaflc import build_oaflc
@@ -157,6 +161,7 @@ class ControllerFile:
             build_tflc(params, limits),
             build_oaflc(params, limits),
             dict(perception or {}),
+            recovery or RecoveryParams(),
             True,
             prov,
         )
@@ -180,6 +185,7 @@ def to_document(ctrl: ControllerFile) -> dict[str, Any]:
         "lidar": asdict(ctrl.lidar),
         "perception": _jsonable(ctrl.perception),
         "navigation": asdict(ctrl.navigation),
+        "recovery": asdict(ctrl.recovery),
         "symmetric": ctrl.symmetric,
         "tflc": _system_document(ctrl.tflc),
         "oaflc": _system_document(ctrl.oaflc),
@@ -329,6 +335,7 @@ def from_document(doc: Any) -> ControllerFile:
         "lidar",
         "perception",
         "navigation",
+        "recovery",
         "symmetric",
         "tflc",
         "oaflc",
@@ -349,6 +356,7 @@ def from_document(doc: Any) -> ControllerFile:
     perception = doc.get("perception", {})
     _expect(isinstance(perception, dict), "perception", "must be an object")
     perception_params(lidar, perception)  # the runtime's validator, so both accept the same
+    recovery = _dataclass_from(RecoveryParams, doc.get("recovery", {}), "recovery")
     symmetric = doc.get("symmetric", True)
     _expect(isinstance(symmetric, bool), "symmetric", "must be true or false")
     provenance = doc.get("provenance", {})
@@ -357,7 +365,8 @@ def from_document(doc: Any) -> ControllerFile:
     oaflc = _system_from(
         doc["oaflc"], "oaflc", ("obstacle_speed", "relative_position", "deflection")
     )
-    ctrl = ControllerFile(robot, lidar, navigation, tflc, oaflc, perception, symmetric, provenance)
+    ctrl = ControllerFile(robot, lidar, navigation, tflc, oaflc, perception, recovery, symmetric,
+                          provenance)
     check_invariants(ctrl)
     return ctrl
 

@@ -3,8 +3,8 @@ wheel speeds, one scan at a time.
 
 Imports numpy alone (no optuna, cvxpy, scipy, scikit-fuzzy or matplotlib), so it runs on the
 robot's computer. It calls exactly the functions the batch simulator calls (perception,
-dead-reckoning, route following, the navigator, the wheel limits) with a batch of one, so a
-controller behaves on the robot as it did in tuning.
+dead-reckoning, route following and its detours, the navigator, the wheel limits) with a batch
+of one, so a controller behaves on the robot as it did in tuning.
 
     from fuzzynav.runtime import Controller
     ctrl = Controller.load("results/warehouse/controller.json")
@@ -43,6 +43,7 @@ import numpy as np
 from fuzzynav.controller_file import ControllerFile, bounded_repr, load_controller
 from fuzzynav.controller_file import perception_params as _perception_params
 from fuzzynav.controllers.navigator import MODE_NAMES, MODE_STOP, MODE_TFLC, FuzzyNavigator
+from fuzzynav.controllers.recovery import RecoveryState, recover
 from fuzzynav.controllers.waypoints import advance_waypoints
 from fuzzynav.sim.kinematics import dead_reckon, limit_wheel_speeds
 from fuzzynav.sim.perception import PerceptionParams, TrackState, beam_step, perceive
@@ -68,7 +69,7 @@ class Command:
     v_right: float  # right wheel speed [m/s]
     v: float  # forward speed of the body [m/s]
     omega: float  # turn rate, counter-clockwise [rad/s]
-    mode: str  # "TFLC", "OAFLC", "EVADE", "ARRIVED" or "STOP"
+    mode: str  # "TFLC", "OAFLC", "EVADE", "RECOVER", "ARRIVED" or "STOP"
     arrived: bool  # the goal is reached
     pose: tuple[float, float, float]  # the pose the step used, x [m], y [m], theta [rad]
     target_index: int  # the waypoint being steered to
@@ -123,6 +124,7 @@ class Controller:
         self._wheels = np.zeros((1, 2))
         self._speed = np.zeros(1)
         self._mode = np.array([MODE_TFLC])  # the navigator's last mode: evasion goes on from it
+        self._recovery = RecoveryState.start(1)  # progress to the waypoint, the detour
         self._lost: str | None = None  # a latched encoder fault
 
     def beam_angles(
@@ -226,9 +228,12 @@ class Controller:
             nav.waypoint_reach_m,
             nav.goal_tolerance_m,
         )
-        target = self._waypoints[0, self._index]
+        self._recovery, target, recovering = recover(
+            self.file.recovery, self._recovery, t, self._pose, self._index,
+            self._waypoints[0, self._index], seen, beam[aimed], obstacles, self.robot.radius_m,
+            nav.waypoint_reach_m, ~arrived)
         out = self.navigator.step(self._pose, self._speed, target, arrived, obstacles,
-                                  self._mode)
+                                  self._mode, recovering)
         self._mode = out.mode
         robot = self.robot if dt is None else replace(self.robot, control_period_s=dt)
         self._wheels = limit_wheel_speeds(robot, out.wheel_speeds_mps, self._wheels)

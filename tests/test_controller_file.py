@@ -17,7 +17,7 @@ from fuzzynav.controller_file import (
     save_controller,
     to_document,
 )
-from fuzzynav.controllers import paper_baseline
+from fuzzynav.controllers import RecoveryParams, paper_baseline
 from fuzzynav.fis import evaluate
 from fuzzynav.params import ControllerLimits, ParamCodec
 
@@ -110,12 +110,28 @@ def _rule(doc, system, if_):
             ),
             "tflc.rules",  # backwards, and so slower than nearer
         ),
+        (lambda d: d.update(recovery={"escape_distance_m": 0.0}), "recovery.escape_distance_m"),
+        (lambda d: d.update(recovery={"stall_time_s": -1}), "recovery.stall_time_s"),
+        (lambda d: d.update(recovery={"stall_s": 5}), "recovery.stall_s"),
+        (lambda d: d.update(recovery=[6.0]), "recovery"),
     ],
 )
 def test_bad_file_is_refused_naming_the_field(baseline_doc, edit, field):
     with pytest.raises(ControllerFileError) as err:
         from_document(_broken(baseline_doc, edit))
     assert str(err.value).startswith(field), str(err.value)
+
+
+def test_recovery_round_trips_and_defaults_when_missing(tmp_path, baseline_doc):
+    doc = copy.deepcopy(baseline_doc)
+    doc["recovery"] = {"stall_time_s": 0.0, "escape_distance_m": 1.4}
+    ctrl = from_document(doc)
+    assert ctrl.recovery == RecoveryParams(stall_time_s=0.0, escape_distance_m=1.4)
+    assert ctrl.rollout_config().recovery == ctrl.recovery  # the simulator detours as the file
+    save_controller(tmp_path / "c.json", ctrl)
+    assert load_controller(tmp_path / "c.json").recovery == ctrl.recovery
+    del doc["recovery"]
+    assert from_document(doc).recovery == RecoveryParams()  # older files: the defaults
 
 
 def test_an_inner_wheel_turning_backwards_loads_and_reads_as_a_minus_label(tmp_path):

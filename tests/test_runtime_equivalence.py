@@ -14,7 +14,13 @@ import numpy as np
 import pytest
 
 from fuzzynav.controller_file import ControllerFile, NavigationParams, save_controller
-from fuzzynav.controllers import MODE_NAMES, FuzzyNavigator, paper_baseline
+from fuzzynav.controllers import (
+    MODE_NAMES,
+    MODE_RECOVER,
+    FuzzyNavigator,
+    RecoveryParams,
+    paper_baseline,
+)
 from fuzzynav.params import ControllerLimits, ParamCodec
 from fuzzynav.runtime import Controller
 from fuzzynav.sim.policies import navigator_policy
@@ -60,12 +66,17 @@ def _record(name: str, n: int, params, config: RolloutConfig, seed: int):
         ("paper_c", 1, "paper"),
         ("warehouse", 3, "paper"),
         ("warehouse", 2, "perturbed"),
+        ("warehouse", 2, "detours"),
     ],
 )
 def test_runtime_equals_the_simulator(tmp_path, name, n, which):
-    params = _controller_params(which)
-    config = RolloutConfig(max_time_s=40.0)
+    """``detours``: a stall is 1.5 s without 0.3 m of progress, so detours come often."""
+    params = _controller_params("perturbed" if which == "detours" else which)
+    recovery = RecoveryParams(stall_time_s=1.5) if which == "detours" else RecoveryParams()
+    config = RolloutConfig(max_time_s=40.0, recovery=recovery)
     world, steps = _record(name, n, params, config, seed=11)
+    if which == "detours":
+        assert sum(int((s[4] == MODE_RECOVER).sum()) for s in steps) >= 20
     path = tmp_path / "controller.json"
     perception = {
         k: v
@@ -83,6 +94,7 @@ def test_runtime_equals_the_simulator(tmp_path, name, n, which):
                 waypoint_reach_m=config.reach_m, goal_tolerance_m=config.goal_tolerance_m
             ),
             perception=perception,
+            recovery=recovery,
         ),
     )
     compared = 0

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from fuzzynav.controllers.recovery import RecoveryParams
 from fuzzynav.params import SearchRanges
 from fuzzynav.robot import LidarParams, RobotParams
 from fuzzynav.sim.perception import PerceptionParams
@@ -332,6 +333,9 @@ class SimulationConfig:
     sensor_noise: bool = True  # lidar range noise and dropouts (the lidar section's levels)
     wheel_slip_std: float = spec(0.0, ge=0.0)  # relative std of ground travel per wheel [-]
     perception: PerceptionParams = PerceptionParams()  # scan -> obstacle tracks
+    # when progress stalls, a detour on the scan (fuzzynav/controllers/recovery.py); it goes
+    # into the controller file: stall_time_s 0 turns it off
+    recovery: RecoveryParams = RecoveryParams()
     # Domain randomisation: ranges [low, high] from which each scenario draws its robot, from
     # its own seed (the same for every candidate and process); null (or a range left out): the
     # nominal value. Fields (declared, bounded and commented in fuzzynav/sim/randomize.py):

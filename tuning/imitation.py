@@ -50,7 +50,7 @@ def demonstration(
         action = teacher(obs)
         speed = obs.est_wheel_speeds_mps.mean(axis=1)
         fed = reader.inputs(obs.est_pose, speed, obs.target_xy, obs.obstacles)
-        live = obs.running & ~obs.arrived
+        live = obs.running & ~obs.arrived & ~obs.recovering  # a detour is neither's to learn
         tflc, oaflc = live & ~fed.engaged, live & fed.engaged
         seen["tflc"].append(fed.tflc[tflc])
         seen["tflc_w"].append(action.wheel_speeds_mps[tflc])

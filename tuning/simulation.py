@@ -41,6 +41,7 @@ def rollout_config(config: TuneConfig) -> RolloutConfig:
         max_time_s=sim.max_time_s,
         reach_m=sim.reach_m,
         goal_tolerance_m=sim.goal_tolerance_m,
+        recovery=sim.recovery,
         sensor_noise=sim.sensor_noise,
         wheel_slip_std=sim.wheel_slip_std,
         randomize=sim.randomize,

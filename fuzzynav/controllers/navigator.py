@@ -40,6 +40,9 @@ the OAFLC the obstacle's bearing as it is:
   ``evade_time_s``), whether or not a mover still threatens: a walker's track that jumps or
   slows for a scan would otherwise hand the robot back to a command that drives into them.
   (The caller passes the previous step's mode.)
+- Detours. While route following detours a stalled robot (``fuzzynav.controllers.recovery``;
+  the caller passes ``recovering``), TFLC drives to the detour point and the OAFLC is off (mode
+  ``RECOVER``); the brake and evasion stay on.
 """
 
 from __future__ import annotations
@@ -63,6 +66,7 @@ __all__ = [
     "MODE_EVADE",
     "MODE_NAMES",
     "MODE_OAFLC",
+    "MODE_RECOVER",
     "MODE_STOP",
     "MODE_TFLC",
     "FuzzyNavigator",
@@ -72,11 +76,12 @@ __all__ = [
     "contact_time",
 ]
 
-MODE_TFLC, MODE_OAFLC, MODE_ARRIVED, MODE_STOP, MODE_EVADE = 0, 1, 2, 3, 4
+MODE_TFLC, MODE_OAFLC, MODE_ARRIVED, MODE_STOP, MODE_EVADE, MODE_RECOVER = 0, 1, 2, 3, 4, 5
 NEAR_FLOOR_M = 0.05  # clearances below this weigh as this in the blend [m]
 EVADE_MOVER_MPS = 0.1  # an obstacle this fast or faster is a mover the robot may evade [m/s]
 EVADE_SAMPLE_S = 0.05  # an evading arc's contact time is found on a grid of this [s]
-MODE_NAMES = ("TFLC", "OAFLC", "ARRIVED", "STOP", "EVADE")
+MODE_NAMES = ("TFLC", "OAFLC", "ARRIVED", "STOP", "EVADE", "RECOVER")  # RECOVER: TFLC to a
+# detour point
 
 
 @dataclass(frozen=True)
@@ -297,6 +302,7 @@ class FuzzyNavigator(NavigatorScalars):
         arrived: np.ndarray,
         obstacles: ObstacleEstimates,
         prev_mode: np.ndarray | None = None,
+        recovering: np.ndarray | None = None,
     ) -> NavigatorOutput:
         """Wheel speeds for one control step.
 
@@ -308,10 +314,13 @@ class FuzzyNavigator(NavigatorScalars):
             obstacles: K perceived obstacle slots.
             prev_mode: (B,) int, the mode this step returned the step before (None: the
                 first step), which evasion goes on from.
+            recovering: (B,) bool, progress stalled and ``target_xy`` is a detour point
+                (``fuzzynav.controllers.recovery``): TFLC drives it, the OAFLC is off; the
+                brake and evasion stay on. None: nobody recovers.
         """
         along, lateral = _body_frame(pose, obstacles)
         fed = self._inputs(pose, speed_mps, target_xy, obstacles, along, lateral)
-        engaged = fed.engaged
+        engaged = fed.engaged if recovering is None else fed.engaged & ~recovering
         wheels = evaluate(self.tflc, fed.tflc)
         if fed.oaflc_slots is not None:
             rows, cols = np.nonzero(fed.in_avoiding_zone)  # every pair in both zones at once
@@ -325,8 +334,9 @@ class FuzzyNavigator(NavigatorScalars):
         evading = np.zeros(pose.shape[0], bool) if prev_mode is None else prev_mode == MODE_EVADE
         wheels, evade = self._evade(wheels, pose, obstacles, evading)
         wheels = np.where(arrived[:, None], 0.0, wheels)
-        mode = np.where(arrived, MODE_ARRIVED, np.where(
-            evade, MODE_EVADE, np.where(engaged, MODE_OAFLC, MODE_TFLC)))
+        mode = np.where(arrived, MODE_ARRIVED, np.where(evade, MODE_EVADE, np.where(
+            engaged, MODE_OAFLC, MODE_TFLC if recovering is None else np.where(
+                recovering, MODE_RECOVER, MODE_TFLC))))
         return NavigatorOutput(
             wheels, mode.astype(np.int8), fed.obstacle, fed.in_safe_zone, fed.in_avoiding_zone
         )

@@ -29,6 +29,7 @@ from fuzzynav.controllers.navigator import (
     MODE_ARRIVED,
     MODE_EVADE,
     MODE_OAFLC,
+    MODE_RECOVER,
     MODE_TFLC,
     NEAR_FLOOR_M,
     FuzzyNavigator,
@@ -137,7 +138,8 @@ def pack(navigator: FuzzyNavigator) -> PackedNavigator:
 
 def step(packed: PackedNavigator, pose: np.ndarray, speed_mps: np.ndarray,
          target_xy: np.ndarray, arrived: np.ndarray, obstacles: ObstacleEstimates,
-         prev_mode: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+         prev_mode: np.ndarray | None = None,
+         recovering: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(B, 2) wheel speeds [m/s] and (B,) int8 modes of ``FuzzyNavigator.step`` (same
     arguments).
 
@@ -152,13 +154,15 @@ def step(packed: PackedNavigator, pose: np.ndarray, speed_mps: np.ndarray,
     f64, c = np.float64, np.ascontiguousarray
     t, o = packed.tflc, packed.oaflc
     evading = np.zeros(batch, np.bool_) if prev_mode is None else c(prev_mode == MODE_EVADE)
+    detour = np.zeros(batch, np.bool_) if recovering is None else c(recovering, np.bool_)
     _step(c(pose, f64), c(speed_mps, f64), c(target_xy, f64), c(arrived, np.bool_), evading,
+          detour,
           c(obstacles.centre_xy, f64), c(obstacles.radius_m, f64), c(obstacles.velocity_xy, f64),
           c(obstacles.valid, np.bool_), packed.zone, packed.obstacle_speed_max_mps,
           packed.robot_radius_m, packed.track_width_m, float(STATIC_SPEED_MPS),
           packed.any_brake, packed.any_evade,
-          t.arrays(), o.arrays(), MODE_TFLC, MODE_OAFLC, MODE_ARRIVED, MODE_EVADE, wheels, mode,
-          bad)
+          t.arrays(), o.arrays(), MODE_TFLC, MODE_OAFLC, MODE_ARRIVED, MODE_EVADE, MODE_RECOVER,
+          wheels, mode, bad)
     if bad[0] >= 0:
         system, k = (t, bad[1]) if bad[1] < len(t.input_names) else (o, bad[1] - len(t.input_names))
         raise ValueError(f"{system.name}: input {system.input_names[k]!r} is not finite "
@@ -363,9 +367,9 @@ def _evade_wheels(b, px, py, cos_h, sin_h, forward, t_e, s_e, turn, track_width,
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _step(pose, speed, target, arrived, held, centre, radius_k, velocity, valid, zone, v_omax,
-          robot_radius, track_width, static_speed, any_brake, any_evade, tflc, oaflc, mode_tflc,
-          mode_oaflc, mode_arrived, mode_evade, wheels, mode, bad):
+def _step(pose, speed, target, arrived, held, detour, centre, radius_k, velocity, valid, zone,
+          v_omax, robot_radius, track_width, static_speed, any_brake, any_evade, tflc, oaflc,
+          mode_tflc, mode_oaflc, mode_arrived, mode_evade, mode_recover, wheels, mode, bad):
     batch, k_slots = valid.shape
     z_rows = zone.shape[0]
     n_t_in = tflc[0].shape[0]
@@ -409,6 +413,8 @@ def _step(pose, speed, target, arrived, held, centre, radius_k, velocity, valid,
             if along > 0 and lateral < reach:
                 travel = along - math.sqrt(max(reach * reach - lateral * lateral, 0.0)) - margin
                 gap = min(gap, travel)
+            if detour[b]:
+                continue  # recovering: TFLC alone drives the detour, the brake stays on
             rad = max(radius_k[b, k], r_o)
             r1 = rad + robot_radius + gamma  # Eq. (10)
             x = robot_speed * horizon  # Eq. (11)
@@ -463,4 +469,4 @@ def _step(pose, speed, target, arrived, held, centre, radius_k, velocity, valid,
             mode[b] = mode_evade
         else:
             wheels[b, 0], wheels[b, 1] = left, right
-            mode[b] = mode_oaflc if engaged else mode_tflc
+            mode[b] = mode_oaflc if engaged else (mode_recover if detour[b] else mode_tflc)

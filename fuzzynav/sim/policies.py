@@ -57,7 +57,8 @@ def navigator_policy(navigator: FuzzyNavigator,
         def compiled(obs: Observation) -> Action:
             speed = obs.est_wheel_speeds_mps.mean(axis=1)  # V_p [m/s]
             wheels, mode = _numba_navigator.step(packed, obs.est_pose, speed, obs.target_xy,
-                                                 obs.arrived, obs.obstacles, obs.prev_mode)
+                                                 obs.arrived, obs.obstacles, obs.prev_mode,
+                                                 obs.recovering)
             return Action(wheel_speeds_mps=wheels, mode=mode)
 
         return compiled
@@ -65,7 +66,7 @@ def navigator_policy(navigator: FuzzyNavigator,
     def policy(obs: Observation) -> Action:
         speed = obs.est_wheel_speeds_mps.mean(axis=1)  # V_p [m/s]
         out = navigator.step(obs.est_pose, speed, obs.target_xy, obs.arrived, obs.obstacles,
-                             obs.prev_mode)
+                             obs.prev_mode, obs.recovering)
         return Action(wheel_speeds_mps=out.wheel_speeds_mps, mode=out.mode)
 
     return policy

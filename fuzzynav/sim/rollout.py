@@ -6,7 +6,8 @@ population x scenarios batch. Each control period of length T_s, for every runni
 1. the lidar scans from the TRUE pose among the obstacles at time t;
 2. perception updates its tracks from the scan with the ESTIMATED pose;
 3. the route advances on the estimated pose (``advance_waypoints``); reaching the goal ends the
-   episode here, at time t;
+   episode here, at time t; a robot whose progress to the waypoint stalled gets a detour point
+   on the scan as its target (``fuzzynav.controllers.recovery``);
 4. the policy maps the :class:`Observation` to an :class:`Action`;
 5. the wheel-speed and wheel-acceleration limits apply;
 6. the true pose moves along the exact arc of the wheel travel (``arc_step``, where the paper
@@ -39,6 +40,7 @@ import numpy as np
 
 from fuzzynav.controllers.navigator import MODE_ARRIVED, MODE_OAFLC, MODE_STOP, MODE_TFLC
 from fuzzynav.controllers.obstacles import ObstacleEstimates
+from fuzzynav.controllers.recovery import RecoveryParams, RecoveryState, recover
 from fuzzynav.controllers.waypoints import advance_waypoints
 from fuzzynav.robot import LidarParams, RobotParams
 from fuzzynav.sim._trig import cos_sin
@@ -108,6 +110,8 @@ class Observation:
     ranges_m: np.ndarray
     angles_rad: np.ndarray
     prev_mode: np.ndarray  # (B,) int8, the mode of the previous step (MODE_TFLC at the start)
+    # (B,) bool, progress stalled and target_xy is a detour point (fuzzynav.controllers.recovery)
+    recovering: np.ndarray
     true_pose: np.ndarray | None = None  # (B, 3), only with the oracle switch on
 
 
@@ -133,6 +137,7 @@ class RolloutConfig:
     max_time_s: float = 60.0  # episodes still running then end by timeout [s]
     reach_m: float = 0.3  # an intermediate waypoint is passed within this [m]
     goal_tolerance_m: float = 0.15  # the goal is reached within this [m]
+    recovery: RecoveryParams = field(default_factory=RecoveryParams)  # detours when stalled
     end_on_collision: bool = True  # False: keep driving and count contacts
     sensor_noise: bool = True  # lidar range noise and dropouts from the rng
     wheel_slip_std: float = 0.0  # relative std of ground travel vs wheel rotation [-]
@@ -177,6 +182,7 @@ class SimState:
     est_wheel_speeds_mps: np.ndarray  # (B, 2) from the last period's pulses [m/s]
     tracks: TrackState
     waypoint_index: np.ndarray  # (B,) int
+    recovery: RecoveryState  # progress to the waypoint and the detour, if any
     mode: np.ndarray  # (B,) int8, mode of the last period
     obstacles: ObstacleState  # true obstacles at t
     appear_delay_s: np.ndarray  # (B, K) how long each obstacle's appearance was held back [s]
@@ -229,6 +235,7 @@ def init_state(config: RolloutConfig, world: World, kernels: Kernels | None = No
         est_wheel_speeds_mps=np.zeros((b, 2)),
         tracks=TrackState.empty(b, config.perception.n_slots),
         waypoint_index=np.zeros(b, dtype=np.int64),
+        recovery=RecoveryState.start(b),
         mode=np.full(b, MODE_TFLC, np.int8),
         obstacles=obstacles,
         appear_delay_s=np.zeros(world.obstacles.valid.shape),
@@ -284,11 +291,14 @@ def step(config: RolloutConfig, world: World, state: SimState, policy: Policy,
     arrived = arrived & running
     driving = running & ~arrived
     rows = np.arange(world.batch)
+    recovery, target, recovering = recover(
+        config.recovery, state.recovery, t, seen_pose, index, world.waypoints[rows, index],
+        ranges, angles, perceived, robot.radius_m, config.reach_m, driving)  # 3. detours
     obs = Observation(
         t_s=t, dt_s=dt, est_pose=seen_pose, est_wheel_speeds_mps=state.est_wheel_speeds_mps,
-        target_xy=world.waypoints[rows, index], target_is_goal=index == world.n_waypoints - 1,
+        target_xy=target, target_is_goal=index == world.n_waypoints - 1,
         waypoint_index=index, arrived=arrived, running=running, obstacles=perceived,
-        ranges_m=ranges, angles_rad=angles, prev_mode=state.mode,
+        ranges_m=ranges, angles_rad=angles, prev_mode=state.mode, recovering=recovering,
         true_pose=state.pose if config.oracle else None,
     )
     action = policy(obs)  # 4.
@@ -364,7 +374,8 @@ def step(config: RolloutConfig, world: World, state: SimState, policy: Policy,
     end_time = np.where(hit | out_of_time, t_next, end_time)
     new = SimState(
         k=state.k + 1, pose=pose, wheel_speeds_mps=wheels, encoders=encoders, est_pose=est_pose,
-        est_wheel_speeds_mps=est_wheels, tracks=tracks, waypoint_index=index, mode=mode,
+        est_wheel_speeds_mps=est_wheels, tracks=tracks, waypoint_index=index,
+        recovery=recovery, mode=mode,
         obstacles=obs_next, appear_delay_s=delay, end_reason=end.astype(np.int8),
         end_time_s=end_time,
         metrics=metrics,

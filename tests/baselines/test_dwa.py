@@ -94,7 +94,7 @@ def _observation(rng: np.random.Generator, b: int = 4, k: int = 3) -> Observatio
             velocity_xy=rng.uniform(-0.3, 0.3, (b, k, 2)), valid=rng.random((b, k)) < 0.8),
         ranges_m=np.full((b, 16), np.inf), angles_rad=np.linspace(-np.pi, np.pi, 16,
                                                                   endpoint=False),
-        prev_mode=np.zeros(b, np.int8),
+        prev_mode=np.zeros(b, np.int8), recovering=np.zeros(b, bool),
     )
 
 
@@ -107,6 +107,7 @@ def _episode(obs: Observation, b: int) -> Observation:
         target_xy=obs.target_xy[one], target_is_goal=obs.target_is_goal[one],
         waypoint_index=obs.waypoint_index[one], arrived=obs.arrived[one],
         running=obs.running[one], ranges_m=obs.ranges_m[one], prev_mode=obs.prev_mode[one],
+        recovering=obs.recovering[one],
         obstacles=ObstacleEstimates(centre_xy=o.centre_xy[one], radius_m=o.radius_m[one],
                                     velocity_xy=o.velocity_xy[one], valid=o.valid[one]))
 

@@ -17,7 +17,7 @@ from mcap.reader import make_reader  # noqa: E402
 from mcap_ros2.decoder import DecoderFactory  # noqa: E402
 
 from fuzzynav.controller_file import ControllerFile, NavigationParams, save_controller  # noqa: E402
-from fuzzynav.controllers import FuzzyNavigator, paper_baseline  # noqa: E402
+from fuzzynav.controllers import MODE_NAMES, FuzzyNavigator, paper_baseline  # noqa: E402
 from fuzzynav.logs import (  # noqa: E402
     Topics,
     ZoneGeometry,
@@ -87,7 +87,7 @@ def test_every_message_decodes_with_the_mcap_reader(episode):
             if channel.topic == "/fuzzynav/obstacles":
                 assert decoded.markers[0].action == 3  # DELETEALL, then this step's markers
             if channel.topic == "/fuzzynav/mode":
-                assert decoded.data in ("TFLC", "OAFLC", "ARRIVED", "STOP")
+                assert decoded.data in MODE_NAMES
         metadata = {m.name for m in reader.iter_metadata()}
     steps = int(final.k)
     per_step = [t for t in TOPICS if t not in ("/fuzzynav/route", "/tf_static")]

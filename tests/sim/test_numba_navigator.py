@@ -12,6 +12,7 @@ import pytest
 from fuzzynav.controllers import (
     MODE_EVADE,
     MODE_OAFLC,
+    MODE_RECOVER,
     FuzzyNavigator,
     ObstacleEstimates,
     paper_baseline,
@@ -30,7 +31,7 @@ CODEC = ParamCodec()
 
 def _scene(rng: np.random.Generator, b: int, k: int):
     """Obstacles all around, half of them moving, some slots empty, a few episodes arrived, a
-    third evading the step before."""
+    third evading the step before, a quarter recovering (OAFLC off)."""
     pose = np.column_stack([rng.uniform(-2, 2, (b, 2)), rng.uniform(-4, 4, b)])
     speed = rng.uniform(-0.1, 0.6, b)  # [m/s], reversing too
     target = rng.uniform(-5, 5, (b, 2))
@@ -43,7 +44,8 @@ def _scene(rng: np.random.Generator, b: int, k: int):
         valid=rng.random((b, k)) < 0.8,
     )
     prev_mode = np.where(rng.random(b) < 1 / 3, MODE_EVADE, MODE_OAFLC).astype(np.int8)
-    return pose, speed, target, arrived, obs, prev_mode
+    recovering = rng.random(b) < 0.25
+    return pose, speed, target, arrived, obs, prev_mode, recovering
 
 
 def _assert_same_step(nav: FuzzyNavigator, rng: np.random.Generator, b: int, k: int,
@@ -71,7 +73,7 @@ def test_one_controller_per_episode_equals_numpy():
     u = rng.uniform(size=(b, CODEC.dim))
     u[0], u[1], u[2] = 0.0, 1.0, CODEC.encode(paper_baseline())
     nav = FuzzyNavigator.from_params(CODEC.decode(u), CODEC.limits)
-    assert {0, 1, 2} <= _assert_same_step(nav, rng, b, k=4)
+    assert {0, 1, 2, MODE_RECOVER} <= _assert_same_step(nav, rng, b, k=4)
 
 
 @needs_numba
@@ -96,7 +98,7 @@ def test_a_non_finite_input_is_an_error_naming_it():
     from fuzzynav.sim import _numba_navigator
 
     nav = FuzzyNavigator.from_params(paper_baseline(), CODEC.limits)
-    pose, speed, target, arrived, obs, _ = _scene(np.random.default_rng(3), 4, 3)
+    pose, speed, target, arrived, obs, _, _ = _scene(np.random.default_rng(3), 4, 3)
     target[2, 0] = np.nan
     with pytest.raises(ValueError, match="tflc.*'error_angle'.*episode 2"):
         _numba_navigator.step(_numba_navigator.pack(nav), pose, speed, target, arrived, obs)
