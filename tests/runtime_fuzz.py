@@ -22,7 +22,7 @@ import numpy as np
 from hypothesis import strategies as st
 
 from fuzzynav.controller_file import ControllerFile
-from fuzzynav.controllers import paper_baseline
+from fuzzynav.controllers import MODE_NAMES, paper_baseline
 from fuzzynav.params import ControllerLimits
 from fuzzynav.runtime import Command, Controller
 
@@ -157,7 +157,7 @@ def check_command(ctrl: Controller, cmd: Command, vmax: float) -> None:
         value = getattr(cmd, name)
         assert isinstance(value, float) and math.isfinite(value), (name, cmd)
     assert abs(cmd.v_left) <= vmax + 1e-12 and abs(cmd.v_right) <= vmax + 1e-12, cmd
-    assert cmd.mode in ("TFLC", "OAFLC", "ARRIVED", "STOP"), cmd
+    assert cmd.mode in MODE_NAMES, cmd
     assert all(math.isfinite(v) for v in cmd.pose), cmd
     if cmd.fault is not None:
         assert cmd.mode == "STOP" and cmd.v_left == cmd.v_right == 0.0, cmd
