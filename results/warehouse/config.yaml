@@ -373,7 +373,7 @@ search:
     sigma0: 0.15
     separable: null
     separable_above_dim: 100
-  generations: 65
+  generations: 40
   population: 20
   seed: 0
   objectives:
@@ -410,6 +410,12 @@ simulation:
     accel_noise_mps2: 0.15
     initial_speed_std_mps: 0.3
     max_speed_mps: 2.0
+  recovery:
+    stall_time_s: 6.0
+    stall_progress_m: 0.3
+    escape_distance_m: 1.0
+    escape_time_s: 8.0
+    mover_range_m: 1.5
   randomize:
     range_noise_std_m:
     - 0.0
