@@ -188,6 +188,12 @@ simulation:
     accel_noise_mps2: 0.15
     initial_speed_std_mps: 0.3
     max_speed_mps: 2.0
+  recovery:
+    stall_time_s: 6.0
+    stall_progress_m: 0.3
+    escape_distance_m: 1.0
+    escape_time_s: 8.0
+    mover_range_m: 1.5
   randomize: null
   social:
     relaxation_time_s: 0.5
