@@ -249,6 +249,14 @@ def _convert_type(value: Any, hint: Any, path: str) -> Any:
                       f"got {_show(value)}")
 
 
+def check_bounds(obj: Any, path: str) -> None:
+    """Check every field of the dataclass ``obj`` against its ``spec`` bounds, for a
+    ``__post_init__``: the same check and message as a config or file field gets
+    (``path.field must be > 0.0, got 0.0``)."""
+    for f in dataclasses.fields(obj):
+        _check_bounds(getattr(obj, f.name), f.metadata, _join(path, f.name))
+
+
 def _check_bounds(value: Any, metadata: Mapping[str, Any], path: str) -> None:
     if not isinstance(value, int | float) or isinstance(value, bool):
         return

@@ -334,9 +334,10 @@ class FuzzyNavigator(NavigatorScalars):
         evading = np.zeros(pose.shape[0], bool) if prev_mode is None else prev_mode == MODE_EVADE
         wheels, evade = self._evade(wheels, pose, obstacles, evading)
         wheels = np.where(arrived[:, None], 0.0, wheels)
-        mode = np.where(arrived, MODE_ARRIVED, np.where(evade, MODE_EVADE, np.where(
-            engaged, MODE_OAFLC, MODE_TFLC if recovering is None else np.where(
-                recovering, MODE_RECOVER, MODE_TFLC))))
+        tracking = MODE_TFLC if recovering is None else np.where(recovering, MODE_RECOVER,
+                                                                  MODE_TFLC)
+        mode = np.where(arrived, MODE_ARRIVED, np.where(
+            evade, MODE_EVADE, np.where(engaged, MODE_OAFLC, tracking)))
         return NavigatorOutput(
             wheels, mode.astype(np.int8), fed.obstacle, fed.in_safe_zone, fed.in_avoiding_zone
         )

@@ -30,13 +30,13 @@ Shape letters: B episodes, R beams, H headings.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
 from fuzzynav.controllers.navigator import EVADE_MOVER_MPS
 from fuzzynav.controllers.obstacles import ObstacleEstimates
-from fuzzynav.validate import spec
+from fuzzynav.validate import check_bounds, spec
 
 __all__ = ["ESCAPE_MARGIN_M", "N_HEADINGS", "RecoveryParams", "RecoveryState", "recover"]
 
@@ -56,12 +56,7 @@ class RecoveryParams:
     # (its gap to the robot's disc [m]); 0: movers do not
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value, low = getattr(self, f.name), f.metadata
-            if low.get("ge") is not None and not value >= low["ge"]:
-                raise ValueError(f"recovery.{f.name} must be >= {low['ge']}, got {value}")
-            if low.get("gt") is not None and not value > low["gt"]:
-                raise ValueError(f"recovery.{f.name} must be > {low['gt']}, got {value}")
+        check_bounds(self, "recovery")
 
     @property
     def active(self) -> bool:
