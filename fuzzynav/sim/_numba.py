@@ -272,9 +272,12 @@ def _cast(pose, ca, sa, even, walls, wall_valid, centre_xy, radius_m, active, ou
 
 @numba.njit(cache=True, error_model="numpy")
 def _sense(pose, ca, sa, even, walls, wall_valid, centre_xy, radius_m, active, error, range_min,
-           range_max, out, dx, dy, num_t, back):
+           range_max, live, out, dx, dy, num_t, back):
     rows = error.shape[0]
     for b in range(out.shape[0]):  # each row scanned while it is still in cache
+        if not live[b]:  # an ended episode: no returns, nothing cast
+            out[b, :] = np.inf
+            continue
         low = 0.0  # the row's most negative error: a range beyond range_max - low reads +inf
         for i in range(error.shape[1]):
             e = error[b % rows, i]
@@ -298,17 +301,21 @@ def cast_rays(pose, angles, walls, wall_valid, centre_xy, radius_m, active, even
 
 
 def sense(pose, angles, walls, wall_valid, centre_xy, radius_m, active, even, error, range_min_m,
-          range_max_m) -> np.ndarray:
+          range_max_m, live=None) -> np.ndarray:
     """``fuzzynav.sim.lidar.sense`` compiled: the ray casting and ``scan`` after the draw (the
     (S, R) error, episode b takes row b % S; None: no error) in one pass, each episode's row
-    cast, perturbed and limited while it is in cache. (B, R) scan [m]."""
+    cast, perturbed and limited while it is in cache. (B, R) scan [m]; ``live`` (B,) bool:
+    the rows to scan, the others read +inf (None: all)."""
     out = np.empty((pose.shape[0], angles.shape[0]))
     if error is None:
         error = np.zeros((1, angles.shape[0]), np.float32)
+    if live is None:
+        live = np.ones(pose.shape[0], np.bool_)
     f64, c = np.float64, np.ascontiguousarray
     _sense(c(pose, f64), *cos_sin(angles), bool(even), c(walls, f64),
            c(wall_valid, np.bool_), c(centre_xy, f64), c(radius_m, f64), c(active, np.bool_),
-           c(error).reshape(-1, angles.shape[0]), float(range_min_m), float(range_max_m), out,
+           c(error).reshape(-1, angles.shape[0]), float(range_min_m), float(range_max_m),
+           c(live, np.bool_), out,
            *_scratch(angles.shape[0], walls.shape[1]))
     return out
 
@@ -739,8 +746,11 @@ def obstacle_state(obstacles, t_s, kind_cv, kind_patrol, kind_social):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _clearance(walls, wall_valid, centre_xy, radius_m, active, xy, robot_radius_m, out):
+def _clearance(walls, wall_valid, centre_xy, radius_m, active, xy, robot_radius_m, live, out):
     for b in range(xy.shape[0]):
+        if not live[b]:  # an ended episode: nothing measured
+            out[b] = np.inf
+            continue
         x, y = xy[b, 0], xy[b, 1]
         gap2_w = np.inf  # the least square distance; its sqrt is the least distance exactly
         for s in range(walls.shape[1]):
@@ -763,10 +773,13 @@ def _clearance(walls, wall_valid, centre_xy, radius_m, active, xy, robot_radius_
         out[b] = min(gap_w, gap_o) - robot_radius_m
 
 
-def clearance(walls, wall_valid, centre_xy, radius_m, active, xy, robot_radius_m):
-    """``fuzzynav.sim.metrics.clearance`` compiled: (B,) gap [m]."""
+def clearance(walls, wall_valid, centre_xy, radius_m, active, xy, robot_radius_m, live=None):
+    """``fuzzynav.sim.metrics.clearance`` compiled: (B,) gap [m]; ``live`` (B,) bool: the rows
+    to measure, the others read +inf (None: all)."""
     out = np.empty(xy.shape[0])
+    if live is None:
+        live = np.ones(xy.shape[0], np.bool_)
     f64, c = np.float64, np.ascontiguousarray
     _clearance(c(walls, f64), c(wall_valid, np.bool_), c(centre_xy, f64), c(radius_m, f64),
-               c(active, np.bool_), c(xy, f64), float(robot_radius_m), out)
+               c(active, np.bool_), c(xy, f64), float(robot_radius_m), c(live, np.bool_), out)
     return out

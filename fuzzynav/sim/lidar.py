@@ -252,35 +252,42 @@ def _limited(params: LidarParams, exact_m: np.ndarray, error: np.ndarray | None)
 def sense(params: LidarParams, pose: np.ndarray, angles: np.ndarray, walls: np.ndarray,
           wall_valid: np.ndarray, centre_xy: np.ndarray, radius_m: np.ndarray,
           active: np.ndarray, rng: np.random.Generator | ScenarioNoise | None,
-          backend: str | None = None, levels: NoiseLevels | None = None) -> np.ndarray:
+          backend: str | None = None, levels: NoiseLevels | None = None,
+          live: np.ndarray | None = None) -> np.ndarray:
     """``scan(params, cast_rays(...), rng)``: the (B, R) scan [m] from the pose (arguments as
     for :func:`cast_rays` and :func:`scan`).
 
     The same draw and the same ranges as the two calls; the numba backend casts, perturbs and
     limits each episode's row in one kernel while the row is in cache, and keeps no exact
-    ranges."""
+    ranges. ``live`` (B,) bool: the rows wanted (a rollout's running episodes); the others
+    read +inf, no return, and the numba backend casts nothing for them. None: every row. The
+    draw is the same either way."""
     return SENSE[resolve_backend(backend)](params, pose, angles, walls, wall_valid, centre_xy,
-                                           radius_m, active, rng, levels)
+                                           radius_m, active, rng, levels, live)
 
 
 def _sense_numpy(params: LidarParams, pose: np.ndarray, angles: np.ndarray, walls: np.ndarray,
                  wall_valid: np.ndarray, centre_xy: np.ndarray, radius_m: np.ndarray,
                  active: np.ndarray, rng: np.random.Generator | ScenarioNoise | None,
-                 levels: NoiseLevels | None = None) -> np.ndarray:
+                 levels: NoiseLevels | None = None, live: np.ndarray | None = None
+                 ) -> np.ndarray:
     exact = _cast_rays_numpy(pose, angles, walls, wall_valid, centre_xy, radius_m, active)
-    return _limited(params, exact, _range_error(params, exact.shape, rng, levels))
+    ranges = _limited(params, exact, _range_error(params, exact.shape, rng, levels))
+    return ranges if live is None else np.where(np.asarray(live)[:, None], ranges, np.inf)
 
 
 def _sense_numba(params: LidarParams, pose: np.ndarray, angles: np.ndarray, walls: np.ndarray,
                  wall_valid: np.ndarray, centre_xy: np.ndarray, radius_m: np.ndarray,
                  active: np.ndarray, rng: np.random.Generator | ScenarioNoise | None,
-                 levels: NoiseLevels | None = None) -> np.ndarray:
+                 levels: NoiseLevels | None = None, live: np.ndarray | None = None
+                 ) -> np.ndarray:
     from fuzzynav.sim import _numba
 
     angles = np.asarray(angles, dtype=float)
     error = _range_error(params, (pose.shape[0], angles.shape[0]), rng, levels)
     return _numba.sense(pose, angles, walls, wall_valid, centre_xy, radius_m, active,
-                        _evenly_spaced(angles), error, params.range_min_m, params.range_max_m)
+                        _evenly_spaced(angles), error, params.range_min_m, params.range_max_m,
+                        live)
 
 
 def _perturbation(rng: np.random.Generator, shape: tuple[int, ...], std_m: float,

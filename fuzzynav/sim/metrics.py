@@ -41,25 +41,28 @@ TURN_DEADBAND_RADPS = 0.05  # turn rates below this count as straight for the wi
 
 
 def clearance(world: World, obstacles: ObstacleState, xy: np.ndarray,
-              robot_radius_m: float, backend: str | None = None) -> np.ndarray:
+              robot_radius_m: float, backend: str | None = None,
+              live: np.ndarray | None = None) -> np.ndarray:
     """(B,) gap between the robot disc at ``xy`` (B, 2) and the nearest wall or active obstacle
     disc [m]; zero or negative is a collision, +inf when there is nothing at all.
 
-    ``backend`` as for ``fuzzynav.sim.obstacles.obstacle_state``.
+    ``backend`` as for ``fuzzynav.sim.obstacles.obstacle_state``. ``live`` (B,) bool: the rows
+    wanted (a rollout's driving episodes); the others read +inf, and the numba backend
+    measures nothing for them. None: every row.
     """
-    return CLEARANCE[resolve_backend(backend)](world, obstacles, xy, robot_radius_m)
+    return CLEARANCE[resolve_backend(backend)](world, obstacles, xy, robot_radius_m, live)
 
 
 def _clearance_numba(world: World, obstacles: ObstacleState, xy: np.ndarray,
-                     robot_radius_m: float) -> np.ndarray:
+                     robot_radius_m: float, live: np.ndarray | None = None) -> np.ndarray:
     from fuzzynav.sim import _numba
 
     return _numba.clearance(world.walls, world.wall_valid, obstacles.centre_xy,
-                            obstacles.radius_m, obstacles.active, xy, robot_radius_m)
+                            obstacles.radius_m, obstacles.active, xy, robot_radius_m, live)
 
 
 def _clearance_numpy(world: World, obstacles: ObstacleState, xy: np.ndarray,
-                     robot_radius_m: float) -> np.ndarray:
+                     robot_radius_m: float, live: np.ndarray | None = None) -> np.ndarray:
     a = world.walls[:, :, 0]  # (B, S, 2)
     e = world.walls[:, :, 1] - a
     rel = xy[:, None, :] - a
@@ -73,7 +76,8 @@ def _clearance_numpy(world: World, obstacles: ObstacleState, xy: np.ndarray,
     d = xy[:, None, :] - obstacles.centre_xy
     gap_o = np.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2) - obstacles.radius_m
     gap_o = np.where(obstacles.active, gap_o, np.inf).min(axis=1, initial=np.inf)
-    return np.minimum(gap_w, gap_o) - robot_radius_m
+    gap = np.minimum(gap_w, gap_o) - robot_radius_m
+    return gap if live is None else np.where(live, gap, np.inf)
 
 
 # backend -> :func:`clearance` of that backend (``fuzzynav.sim.kernels``)

@@ -21,7 +21,8 @@ population x scenarios batch. Each control period of length T_s, for every runni
 
 This is the order "obstacles move, scan, perceive, ..." of the design with the obstacle move
 placed at the end of the previous period, so that contact is checked with robot and obstacles
-at the same instant. Ended episodes keep their place in the batch, frozen and masked. The
+at the same instant. Ended episodes keep their place in the batch, frozen and masked: they scan
+no returns and their contact is not checked, so the compiled kernels spend nothing on them. The
 controller sees the estimated pose and the scan only; ``oracle`` gives it the true pose and the
 true obstacles instead, for ablations. ``RolloutConfig.randomize`` draws each scenario's lidar
 and drive from ranges (``fuzzynav.sim.randomize``): its noise levels, mount offset and beam
@@ -276,7 +277,7 @@ def step(config: RolloutConfig, world: World, state: SimState, policy: Policy,
         angles = beam_angles(config.lidar)
         ranges = kernels.sense(config.lidar, cast_pose, angles, world.walls, world.wall_valid,
                                obs_now.centre_xy, obs_now.radius_m, obs_now.active, noise,
-                               levels)  # 1. (B, R)
+                               levels, running)  # 1. (B, R); ended episodes: no returns
         tracks, perceived = kernels.perceive(config.perception, state.tracks, ranges, angles,
                                              seen_pose, t)  # 2.
     else:  # 1.-2. for the episodes of each drawn beam count in turn
@@ -357,7 +358,7 @@ def step(config: RolloutConfig, world: World, state: SimState, policy: Policy,
         if blocked.any():
             delay = delay + np.where(blocked, dt, 0.0)
             obs_next = replace(obs_next, active=obs_next.active & ~blocked)
-    gap = kernels.clearance(world, obs_next, pose[:, :2], robot.radius_m)
+    gap = kernels.clearance(world, obs_next, pose[:, :2], robot.radius_m, live=driving)
     moved = np.hypot(pose[:, 0] - state.pose[:, 0], pose[:, 1] - state.pose[:, 1])
     v = 0.5 * (ground[:, 0] + ground[:, 1]) / dt  # true forward speed [m/s]
     omega = (ground[:, 1] - ground[:, 0]) / (robot.track_width_m * dt)  # [rad/s]
@@ -414,7 +415,7 @@ def _sense_and_perceive_by_beams(
         scan = kernels.sense(lidar, cast_pose[episodes], beams, world.walls[episodes],
                              world.wall_valid[episodes], obs.centre_xy[episodes],
                              obs.radius_m[episodes], obs.active[episodes], sub_noise,
-                             sub_levels)  # (g B / rows, n_beams)
+                             sub_levels, state.running[episodes])  # (g B / rows, n_beams)
         part = TrackState(**{k: v[episodes] for k, v in tracks.items()})
         new, seen = kernels.perceive(config.perception, part, scan, beams, seen_pose[episodes],
                                      t)

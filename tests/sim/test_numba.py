@@ -108,6 +108,30 @@ def test_numba_sense_equals_numpy(n_beams):
 
 
 @needs_numba
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_sense_and_clearance_of_live_rows_only(backend):
+    """A rollout's ended episodes: their rows read +inf (no return, no contact); the live rows
+    and the noise draw are those of the full call, bit for bit."""
+    lidar = LidarParams(n_beams=400, dropout_prob=0.05)
+    angles = beam_angles(lidar)
+    pose, *rest = _warehouse_scene(seed=2)
+    live = np.arange(pose.shape[0]) % 3 != 1
+    assert live.any() and not live.all()
+    full = sense(lidar, pose, angles, *rest, ScenarioNoise([5, 6, 7], 2), backend=backend)
+    part = sense(lidar, pose, angles, *rest, ScenarioNoise([5, 6, 7], 2), backend=backend,
+                 live=live)
+    assert np.array_equal(part[live], full[live])
+    assert np.all(part[~live] == np.inf)
+    world = bench_world(pose.shape[0], n_moving=4, seed=3)
+    obs = obstacle_state(world.obstacles, 2.0, backend="numpy")
+    xy = world.start_pose[:, :2] + 0.3
+    gap = clearance(world, obs, xy, 0.2, backend=backend)
+    gap_live = clearance(world, obs, xy, 0.2, backend=backend, live=live)
+    assert np.array_equal(gap_live[live], gap[live])
+    assert np.all(gap_live[~live] == np.inf)
+
+
+@needs_numba
 def test_numba_cast_rays_uneven_beams_and_inside_disc():
     pose = np.array([[0.0, 0.0, 0.4], [1.0, 1.0, -2.0]])
     angles = np.array([0.0, 0.3, 2.0, 3.5])  # not an even full turn: no culling
