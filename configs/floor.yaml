@@ -47,7 +47,7 @@ cost:
   smoothness: 0.0
 search:
   sampler: {type: cmaes, sigma0: 0.05}  # a small step: the start is already a tuned controller
-  generations: 20               # a map robot-step costs ~3-4x a warehouse one (fuzzynav bench)
+  generations: 35               # a map robot-step costs ~3-4x a warehouse one (fuzzynav bench)
   population: 20
   n_validate: 0
   mean_windows: [1, 5, 15]
