@@ -151,7 +151,7 @@ search:
     sigma0: 0.05
     separable: null
     separable_above_dim: 100
-  generations: 20
+  generations: 35
   population: 20
   seed: 0
   objectives:
