@@ -71,7 +71,8 @@ def _hull_outline(c1, heading, r1, x, r2, n=90) -> np.ndarray:
 def plot_episode(world: World, trajectory: Trajectory, episode: int = 0,
                  path: str | Path | None = None, zones: FuzzyNavigator | None = None,
                  title: str | None = None, show_estimate: bool = True):
-    """Draw one episode; save it as a PNG at ``path`` if given. Returns the Figure.
+    """Draw one episode; save it as a PNG at ``path`` if given, and then close it. Returns the
+    Figure (a saved one still holds its artists, for a look at them).
 
     ``zones``: the navigator that drove (one controller, or one per episode); its zones are
     drawn where the controller switched. None: no zones."""
@@ -130,6 +131,7 @@ def plot_episode(world: World, trajectory: Trajectory, episode: int = 0,
     fig.tight_layout()
     if path is not None:
         fig.savefig(path, dpi=120, bbox_inches="tight")  # the legend outside the axes too
+        plt.close(fig)  # saved: pyplot lets it go (a tuning run draws six a run)
     return fig
 
 

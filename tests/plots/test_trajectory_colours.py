@@ -1,5 +1,6 @@
 """The trajectory picture: the zones have colours of their own (none of the modes'), are in the
-legend, and the legend sits beside the map, not on it (a warehouse fills its whole box)."""
+legend, and the legend sits beside the map, not on it (a warehouse fills its whole box); a saved
+picture is closed (a tuning run draws six)."""
 
 from __future__ import annotations
 
@@ -23,6 +24,7 @@ def test_zones_have_their_own_colours_and_the_legend_stays_off_the_map(tmp_path)
     out = rollout(world, navigator_policy(nav), RolloutConfig(max_time_s=30.0, record=True), 0)
     assert (out.trajectory.mode[0] == 1).any()  # an OAFLC switch, so zones are drawn
     fig = plot_episode(world, out.trajectory, 0, tmp_path / "w.png", zones=nav)
+    assert not plt.fignum_exists(fig.number)  # saved, so pyplot holds it no longer
     ax = fig.axes[0]
     legend = ax.get_legend()
     labels = [t.get_text() for t in legend.get_texts()]
@@ -34,4 +36,3 @@ def test_zones_have_their_own_colours_and_the_legend_stays_off_the_map(tmp_path)
     fig.canvas.draw()
     box, axes = legend.get_window_extent(), ax.get_window_extent()
     assert box.x0 >= axes.x1  # entirely to the right of the map
-    plt.close(fig)
