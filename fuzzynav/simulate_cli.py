@@ -5,7 +5,11 @@
     fuzzynav simulate configs/floor.yaml --controller results/floor/controller.json
 
 The picture is the paper's Fig. 7: the robot's path coloured by the active controller, the
-obstacles' paths, and the zones where the controller switched.
+obstacles' paths, and the zones where the controller switched. A config drives its first
+generator under its own `simulation` section (time limit, noise, randomisation, people's
+model), as ``fuzzynav evaluate`` does, read by the application installed beside the library
+(entry point group ``fuzzynav.configs``); a controller file brings its own robot, lidar and
+perception.
 """
 
 from __future__ import annotations
@@ -18,6 +22,8 @@ HELP = "Drive a controller through a scenario and draw it (like the paper's Fig.
 
 _REPO = Path(__file__).resolve().parents[1]
 # scenario -> the tuned controller shipped for it (used when --controller is not given)
+DEFAULT_MAX_TIME_S = 90.0  # episode limit of a registered scenario [s]
+CONFIG_READERS = "fuzzynav.configs"  # entry points: config path -> (scenario, params, settings)
 SHIPPED: dict[str, Path] = {"warehouse": _REPO / "results" / "warehouse" / "controller.json"}
 OUT_DIR = Path("simulations")  # default folder of the pictures, relative to the working dir
 
@@ -38,7 +44,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--baseline", action="store_true",
                         help="drive the paper baseline even where a tuned controller is shipped")
     parser.add_argument("--seed", type=int, default=0, help="scenario and noise seed")
-    parser.add_argument("--max-time", type=float, default=90.0, help="episode limit [s]")
+    parser.add_argument("--max-time", type=float, default=None,
+                        help=f"episode limit [s] (default: a config's simulation.max_time_s, "
+                             f"else {DEFAULT_MAX_TIME_S:g})")
     parser.add_argument("--out", type=Path, default=None,
                         help=f"PNG path (default: {OUT_DIR}/SCENARIO-seedN.png)")
     parser.add_argument("--gif", action="store_true", help="also write an animated GIF")
@@ -47,6 +55,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import dataclasses
+
     import numpy as np
 
     from fuzzynav.controller_file import ControllerFile, ControllerFileError, load_controller
@@ -56,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
     from fuzzynav.sim.policies import navigator_policy
     from fuzzynav.sim.rollout import RolloutConfig, rollout
     try:
-        scenario, scenario_params = _scenario(args.scenario)
+        scenario, scenario_params, settings = _scenario(args.scenario)
     except (KeyError, ValueError, OSError) as exc:
         message = exc.args[0] if isinstance(exc, KeyError) else str(exc)
         print(f"fuzzynav simulate: {message}", file=sys.stderr)
@@ -81,14 +91,18 @@ def run(args: argparse.Namespace) -> int:
         name = (str(controller_path.resolve().relative_to(_REPO))
                 if controller_path.resolve().is_relative_to(_REPO) else str(controller_path))
     nav = ctrl.navigator()
-    config = ctrl.rollout_config(RolloutConfig(max_time_s=args.max_time, record=True))
+    max_time = args.max_time if args.max_time is not None else (
+        settings.max_time_s if settings is not None else DEFAULT_MAX_TIME_S)
+    config = ctrl.rollout_config(dataclasses.replace(settings or RolloutConfig(),
+                                                     max_time_s=max_time, record=True))
     world = scenario.generate(scenario_params, 1, np.random.default_rng(args.seed))
     policy = navigator_policy(nav)
     result = rollout(world, policy, config, rng=args.seed)
     m = result.metrics
     outcome = "arrived" if m.arrived[0] else "collided" if m.collided[0] else "timed out"
     title = (
-        f"{args.scenario} (seed {args.seed}), {name}: {outcome}, path ratio {m.path_ratio[0]:.2f}"
+        f"{args.scenario} (seed {args.seed}), {name}: {outcome} at {m.end_time_s[0]:.1f} s, "
+        f"path ratio {m.path_ratio[0]:.2f}"
     )
     out = args.out or OUT_DIR / f"{Path(args.scenario).stem}-seed{args.seed}.png"
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -100,8 +114,6 @@ def run(args: argparse.Namespace) -> int:
                         progress=_Progress(f"writing {gif}"))
         print(f"wrote {gif}")
     if args.log is not None:
-        import dataclasses
-
         from fuzzynav.logs import ZoneGeometry, write_simulated_episode
 
         write_simulated_episode(args.log, world, policy, dataclasses.replace(config, record=False),
@@ -136,14 +148,21 @@ class _Progress:
 
 
 def _scenario(name: str):
-    """A registered scenario and its default params, or a config file's first generator."""
+    """(scenario, params, settings): a registered scenario with its default params and no
+    settings, or a config file's first generator with the config's simulator settings (time
+    limit, noise, randomisation, people's model) as the installed application reads them
+    (``CONFIG_READERS``); without one, the generator alone."""
+    from importlib.metadata import entry_points
+
     from fuzzynav.sim.scenarios import get_scenario
 
     if not name.endswith((".yaml", ".yml")):
         scenario = get_scenario(name)
-        return scenario, scenario.params_type()
-    # A tuning config's first generator, read with the library's own validator (a relative map
-    # path is the config's folder's, as the tuning config has it).
+        return scenario, scenario.params_type(), None
+    for reader in sorted(entry_points(group=CONFIG_READERS), key=lambda ep: ep.name):
+        return reader.load()(name)
+    # The library alone: the first generator, read with the library's own validator (a
+    # relative map path is the config's folder's, as the tuning config has it).
     import yaml
 
     from fuzzynav.validate import ValidationError, from_data
@@ -158,6 +177,6 @@ def _scenario(name: str):
         entry["map"] = str(path.parent / entry["map"])
     scenario = get_scenario(str(entry.pop("type", "")))
     try:
-        return scenario, from_data(scenario.params_type, entry, "scenarios.generators[0]")
+        return scenario, from_data(scenario.params_type, entry, "scenarios.generators[0]"), None
     except ValidationError as exc:
         raise ValueError(f"{name}: {exc}") from exc

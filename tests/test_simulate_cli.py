@@ -50,6 +50,39 @@ def test_simulate_a_map_config_draws_the_map(tmp_path, capsys):
     assert "no such file" in capsys.readouterr().err
 
 
+def test_simulate_a_config_drives_its_simulation_settings(tmp_path, capsys):
+    """A config's `simulation` section (time limit, noise, randomisation, people's model) is the
+    episode's, as in `fuzzynav evaluate`; --max-time still overrides its time limit."""
+    config = tmp_path / "short.yaml"
+    config.write_text("name: s\nscenarios:\n  generators:\n    - type: paper_a\n"
+                      "simulation:\n  max_time_s: 2.5\n")
+    out = tmp_path / "s.png"
+    assert main(["simulate", str(config), "--out", str(out)]) == 0
+    assert "short.yaml (seed 0), paper baseline: timed out at 2.5 s" in capsys.readouterr().out
+    assert main(["simulate", str(config), "--max-time", "1.5", "--out", str(out)]) == 0
+    assert "timed out at 1.5 s" in capsys.readouterr().out
+    config.write_text("name: s\nscenarios:\n  generators:\n    - type: paper_a\n"
+                      "simulation:\n  max_time_s: -1\n")
+    assert main(["simulate", str(config)]) == 2
+    assert "simulation.max_time_s" in capsys.readouterr().err
+
+
+def test_without_the_application_a_config_gives_its_first_generator(tmp_path, capsys,
+                                                                     monkeypatch):
+    """The library alone (no `fuzzynav.configs` reader installed) still draws a config's first
+    generator, checked field by field."""
+    import importlib.metadata
+
+    monkeypatch.setattr(importlib.metadata, "entry_points", lambda **_: [])
+    config = tmp_path / "alone.yaml"
+    config.write_text("name: s\nscenarios:\n  generators:\n    - type: paper_a\n")
+    assert main(["simulate", str(config), "--max-time", "2", "--out", str(tmp_path / "a.png")]) == 0
+    assert "alone.yaml (seed 0), paper baseline: timed out at 2.0 s" in capsys.readouterr().out
+    config.write_text("name: s\nscenarios:\n  generators:\n    - type: paper_a\n      speed: 1\n")
+    assert main(["simulate", str(config)]) == 2
+    assert "scenarios.generators[0]" in capsys.readouterr().err
+
+
 def test_simulate_warehouse_drives_the_shipped_controller_into_an_output_folder(
         tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)

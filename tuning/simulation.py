@@ -10,6 +10,7 @@ does not depend on which other episodes share its batch or its process.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -19,13 +20,15 @@ from fuzzynav.params import ControllerLimits, ParamCodec
 from fuzzynav.sim.noise import ScenarioNoise
 from fuzzynav.sim.policies import navigator_policy
 from fuzzynav.sim.rollout import RolloutConfig, RolloutResult, rollout
-from fuzzynav.sim.scenarios import scenario_batch
+from fuzzynav.sim.scenarios import get_scenario, scenario_batch
 from fuzzynav.sim.world import World, tile_world
+from tuning.config import load_config
 
 if TYPE_CHECKING:
     from tuning.config import TuneConfig
 
-__all__ = ["SimulationEpisodes", "episode_metrics", "rollout_config", "scenario_batch"]
+__all__ = ["SimulationEpisodes", "episode_metrics", "rollout_config", "scenario_batch",
+           "simulate_settings"]
 
 
 def rollout_config(config: TuneConfig) -> RolloutConfig:
@@ -47,6 +50,16 @@ def rollout_config(config: TuneConfig) -> RolloutConfig:
         randomize=sim.randomize,
         social=sim.social,
     )
+
+
+def simulate_settings(path: str | Path) -> tuple[Any, Any, RolloutConfig]:
+    """What ``fuzzynav simulate CONFIG`` drives: the config's first scenario generator, its
+    params, and the config's simulator settings (time limit, noise, randomisation, people's
+    model, detours), as ``fuzzynav evaluate`` runs them. The library's command finds this
+    through the entry point group ``fuzzynav.configs`` (``pyproject.toml``)."""
+    config = load_config(path)
+    first = config.scenarios.generators[0]
+    return get_scenario(first.type), first.params, rollout_config(config)
 
 
 def episode_metrics(result: RolloutResult) -> dict[str, np.ndarray]:
