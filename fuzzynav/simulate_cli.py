@@ -21,9 +21,9 @@ from pathlib import Path
 HELP = "Drive a controller through a scenario and draw it (like the paper's Fig. 7)."
 
 _REPO = Path(__file__).resolve().parents[1]
-# scenario -> the tuned controller shipped for it (used when --controller is not given)
 DEFAULT_MAX_TIME_S = 90.0  # episode limit of a registered scenario [s]
 CONFIG_READERS = "fuzzynav.configs"  # entry points: config path -> (scenario, params, settings)
+# scenario -> the tuned controller shipped for it (used when --controller is not given)
 SHIPPED: dict[str, Path] = {"warehouse": _REPO / "results" / "warehouse" / "controller.json"}
 OUT_DIR = Path("simulations")  # default folder of the pictures, relative to the working dir
 
@@ -91,10 +91,9 @@ def run(args: argparse.Namespace) -> int:
         name = (str(controller_path.resolve().relative_to(_REPO))
                 if controller_path.resolve().is_relative_to(_REPO) else str(controller_path))
     nav = ctrl.navigator()
-    max_time = args.max_time if args.max_time is not None else (
-        settings.max_time_s if settings is not None else DEFAULT_MAX_TIME_S)
-    config = ctrl.rollout_config(dataclasses.replace(settings or RolloutConfig(),
-                                                     max_time_s=max_time, record=True))
+    base = settings or RolloutConfig(max_time_s=DEFAULT_MAX_TIME_S)
+    max_time = base.max_time_s if args.max_time is None else args.max_time
+    config = ctrl.rollout_config(dataclasses.replace(base, max_time_s=max_time, record=True))
     world = scenario.generate(scenario_params, 1, np.random.default_rng(args.seed))
     policy = navigator_policy(nav)
     result = rollout(world, policy, config, rng=args.seed)
@@ -159,8 +158,9 @@ def _scenario(name: str):
     if not name.endswith((".yaml", ".yml")):
         scenario = get_scenario(name)
         return scenario, scenario.params_type(), None
-    for reader in sorted(entry_points(group=CONFIG_READERS), key=lambda ep: ep.name):
-        return reader.load()(name)
+    readers = sorted(entry_points(group=CONFIG_READERS), key=lambda ep: ep.name)
+    if readers:
+        return readers[0].load()(name)
     # The library alone: the first generator, read with the library's own validator (a
     # relative map path is the config's folder's, as the tuning config has it).
     import yaml

@@ -131,7 +131,7 @@ def plot_episode(world: World, trajectory: Trajectory, episode: int = 0,
     fig.tight_layout()
     if path is not None:
         fig.savefig(path, dpi=120, bbox_inches="tight")  # the legend outside the axes too
-        plt.close(fig)  # saved: pyplot lets it go (a tuning run draws six a run)
+        plt.close(fig)  # saved: pyplot holds it no longer (a tuning run saves six)
     return fig
 
 
