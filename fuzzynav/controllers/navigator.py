@@ -31,7 +31,10 @@ the OAFLC the obstacle's bearing as it is:
   for each, the time of its first contact with ANY perceived obstacle (movers at their
   estimated velocities, structure behind it included, so it never backs into what the
   360-degree scan shows), and drives the one that touches latest, up to ``evade_time_s`` (ties
-  keep the command, then that order). Contact is the discs' first touch, solved exactly for
+  keep the command; among the others, one driving the way the robot already moves, forward or
+  back, then that order: several motions clear for the whole ``evade_time_s`` would otherwise
+  swap forward and back from step to step as the estimates jitter, and a robot that reverses
+  every step stands where it is). Contact is the discs' first touch, solved exactly for
   the straight motions (:func:`contact_time`) and on a grid of ``EVADE_SAMPLE_S`` along an arc
   (:func:`arc_contact_time`); an obstacle the robot already overlaps counts only while they
   close. The arcs are a departure of this project's: with straight motions alone, a robot
@@ -238,11 +241,12 @@ class FuzzyNavigator(NavigatorScalars):
         forward = np.minimum(forward, cap)
         return np.stack([forward - turn, forward + turn], axis=1)
 
-    def _evade(self, wheels: np.ndarray, pose: np.ndarray, obstacles: ObstacleEstimates,
-               evading: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _evade(self, wheels: np.ndarray, pose: np.ndarray, speed_mps: np.ndarray,
+               obstacles: ObstacleEstimates, evading: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
         """(B, 2) wheel speeds with evasion (module docstring), and (B,) bool: the episode
-        evades (its wheels are then a straight motion or an arc). ``evading`` (B,) bool: it
-        evaded the step before."""
+        evades (its wheels are then a straight motion or an arc). ``speed_mps`` (B,): V_p;
+        ``evading`` (B,) bool: it evaded the step before."""
         t_e = np.asarray(self.evade_time_s, dtype=float)
         batch = wheels.shape[0]
         if not np.any(t_e > 0):
@@ -288,8 +292,14 @@ class FuzzyNavigator(NavigatorScalars):
             ).min(axis=2)  # (B, 4) [s]
             first = np.concatenate([first, np.where(turn[:, None] > 0, t_arc, -np.inf)], axis=1)
             moves = np.concatenate([moves, arcs], axis=1)
-        best = np.argmax(np.minimum(first, t_e[:, None]), axis=1)  # of equals the first: the
-        # command, then forward, back, the arcs
+        capped = np.minimum(first, t_e[:, None])  # (B, M) [s]
+        tied = capped == capped.max(axis=1, keepdims=True)
+        # (B, M) the motion keeps the robot's direction (a robot at rest has none)
+        going = (np.sign(moves.sum(axis=2)) == np.sign(speed_mps)[:, None]) & (
+            speed_mps != 0)[:, None]
+        rank = 2 * tied + (tied & going)  # of the latest: the robot's direction first
+        rank[:, 0] = 4 * tied[:, 0]  # the command wins any tie it is in
+        best = np.argmax(rank, axis=1)  # of equal ranks the first: forward, back, the arcs
         evade = threat & (best > 0)
         chosen = moves[np.arange(batch), best]  # (B, 2) [m/s]
         return np.where(evade[:, None], chosen, wheels), evade
@@ -332,7 +342,7 @@ class FuzzyNavigator(NavigatorScalars):
             wheels = np.where(engaged[:, None], total / np.where(norm > 0, norm, 1.0), wheels)
         wheels = self._brake(wheels, obstacles, along, lateral)
         evading = np.zeros(pose.shape[0], bool) if prev_mode is None else prev_mode == MODE_EVADE
-        wheels, evade = self._evade(wheels, pose, obstacles, evading)
+        wheels, evade = self._evade(wheels, pose, speed_mps, obstacles, evading)
         wheels = np.where(arrived[:, None], 0.0, wheels)
         tracking = MODE_TFLC if recovering is None else np.where(recovering, MODE_RECOVER,
                                                                   MODE_TFLC)

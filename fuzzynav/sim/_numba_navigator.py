@@ -313,11 +313,26 @@ def _arc_contact_time(seen, n_seen, v, w, horizon, d_prev) -> float:
     return math.inf
 
 
+@numba.njit(cache=True, inline="always")
+def _going(v: float, speed: float) -> bool:
+    """A motion at v keeps the direction of a robot moving at speed (at rest it has none)."""
+    return (v > 0 and speed > 0) or (v < 0 and speed < 0)
+
+
+@numba.njit(cache=True, inline="always")
+def _prefer(t: float, v: float, speed: float, best: float, chosen: bool, going: bool) -> bool:
+    """A motion at v touching at t replaces the best so far (touching at best; ``chosen``:
+    not the command; ``going``: keeps the robot's direction), as ``FuzzyNavigator._evade``
+    ranks them: later contact, then the command, then the robot's direction, then order."""
+    return t > best or (t == best and chosen and not going and _going(v, speed))
+
+
 @numba.njit(cache=True, error_model="numpy")
-def _evade_wheels(b, px, py, cos_h, sin_h, forward, t_e, s_e, turn, track_width, centre,
+def _evade_wheels(b, px, py, cos_h, sin_h, forward, speed, t_e, s_e, turn, track_width, centre,
                   radius_k, velocity, valid, robot_radius, held, evading, seen, d_prev) -> bool:
     """``FuzzyNavigator._evade`` of episode b: False to keep the command, else True with the
-    evading (left, right) wheel speeds in ``evading``; ``held``: it evaded the step before.
+    evading (left, right) wheel speeds in ``evading``; ``speed``: V_p; ``held``: it evaded the
+    step before.
     ``seen`` (K, 5) and ``d_prev`` (K,) are scratch for the arcs."""
     k_slots = valid.shape[1]
     t_still = math.inf
@@ -344,12 +359,12 @@ def _evade_wheels(b, px, py, cos_h, sin_h, forward, t_e, s_e, turn, track_width,
                                                      reach))
     if not (t_still < t_e or held):
         return False
-    best, chosen = min(first_fwd, t_e), False
-    if min(first_plus, t_e) > best:
-        best, chosen = min(first_plus, t_e), True
+    best, chosen, going = min(first_fwd, t_e), False, False
+    if _prefer(min(first_plus, t_e), s_e, speed, best, chosen, going):
+        best, chosen, going = min(first_plus, t_e), True, _going(s_e, speed)
         evading[0] = evading[1] = s_e
-    if min(first_minus, t_e) > best:
-        best, chosen = min(first_minus, t_e), True
+    if _prefer(min(first_minus, t_e), -s_e, speed, best, chosen, going):
+        best, chosen, going = min(first_minus, t_e), True, _going(-s_e, speed)
         evading[0] = evading[1] = -s_e
     if turn > 0:  # the arcs, in the reference's order: forward turning right, forward
         # turning left, back turning left, back turning right
@@ -360,8 +375,8 @@ def _evade_wheels(b, px, py, cos_h, sin_h, forward, t_e, s_e, turn, track_width,
             right = sign * (inner if a % 2 == 0 else s_e)
             v, w = 0.5 * (left + right), (right - left) / track_width
             first = _arc_contact_time(seen, n_seen, v, w, t_e, d_prev)
-            if min(first, t_e) > best:
-                best, chosen = min(first, t_e), True
+            if _prefer(min(first, t_e), v, speed, best, chosen, going):
+                best, chosen, going = min(first, t_e), True, _going(v, speed)
                 evading[0], evading[1] = left, right
     return chosen
 
@@ -458,9 +473,10 @@ def _step(pose, speed, target, arrived, held, detour, centre, radius_k, velocity
             left, right = forward - turn, forward + turn
         evades = False
         if any_evade and t_evade > 0:  # on, back or aside, when a mover would hit
-            evades = _evade_wheels(b, px, py, cos_h, sin_h, 0.5 * (left + right), t_evade,
-                                   s_evade, q_evade, track_width, centre, radius_k, velocity,
-                                   valid, robot_radius, held[b], evading, seen, d_prev)
+            evades = _evade_wheels(b, px, py, cos_h, sin_h, 0.5 * (left + right), speed[b],
+                                   t_evade, s_evade, q_evade, track_width, centre, radius_k,
+                                   velocity, valid, robot_radius, held[b], evading, seen,
+                                   d_prev)
         if arrived[b]:
             wheels[b, 0] = wheels[b, 1] = 0.0
             mode[b] = mode_arrived

@@ -171,6 +171,23 @@ def test_a_person_crossing_into_the_stopped_robot_is_evaded_backwards() -> None:
     np.testing.assert_allclose(out.wheel_speeds_mps, [[-0.4, -0.4]])
 
 
+def test_of_motions_clear_for_the_whole_evade_time_the_robot_keeps_its_direction() -> None:
+    """The walker from the left again, with a box 1.6 m ahead and a long brake time: the brake
+    holds the command to ~0.1 m/s, which the walker meets. Forward and back at 0.4 m/s both
+    clear the walker (it passes 0.56 m from the robot's centre) and the box (forward touches
+    it after 2.9 s): both are clear for the whole 2 s. A robot at rest takes the first of them
+    (forward); one already moving takes the one in its direction, so that an evasion does not
+    reverse from step to step while the tie lasts."""
+    obs = _obstacles([[0.0, 1.5], [1.6, 0.0]], [[0.0, -1.0], [0.0, 0.0]], radius=RADIUS)
+    nav = _evading(speed_mps=0.4, brake_s=10.0)
+    command = _evading(time_s=0.0, brake_s=10.0).step(POSE, STILL, TARGET, NOT_ARRIVED, obs)
+    assert 0 < command.wheel_speeds_mps.mean() < 0.12
+    for speed, wheels in [(0.0, 0.4), (0.2, 0.4), (-0.05, -0.4)]:
+        out = nav.step(POSE, np.array([speed]), TARGET, NOT_ARRIVED, obs, np.array([MODE_EVADE]))
+        assert out.mode[0] == MODE_EVADE
+        np.testing.assert_array_equal(out.wheel_speeds_mps, [[wheels, wheels]], err_msg=speed)
+
+
 def test_the_robot_never_backs_into_what_is_behind_it() -> None:
     """A walker coming head-on and a wall piece 0.6 m behind: backing would touch the wall in
     (0.6 - 0.45) / 0.3 = 0.5 s, before the walker (who reaches a robot standing still after
