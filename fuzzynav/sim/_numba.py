@@ -508,6 +508,12 @@ def _detect(ranges, angles, ca, sa, steps, pose, range_min, range_max, max_gap, 
                 rad = min(max(h, min_r), cap)
                 for _ in range(3):
                     rad = h * (rho + rad) / math.sqrt(rho * rho + 2.0 * rho * rad)
+                if not c_struct[q_cluster[g]]:
+                    ax, ay = px[ia] - x0, py[ia] - y0
+                    bx, by = px[ib] - x0, py[ib] - y0
+                    span = math.atan2(abs(ax * by - ay * bx), ax * bx + ay * by)
+                    sin_half = math.sin(0.5 * (span + step))
+                    rad = max(rad, rho * sin_half / max(1.0 - sin_half, rho * sin_half / cap))
                 rad = min(max(rad, min_r), cap)
                 out_c[b, slot, 0] = px[near] + rad * ((px[near] - x0) / rho)
                 out_c[b, slot, 1] = py[near] + rad * ((py[near] - y0) / rho)

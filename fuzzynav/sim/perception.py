@@ -26,7 +26,12 @@ Per scan:
    ``rho + r`` from its centre would see with that chord, ``h = r sqrt(rho^2 + 2 rho r) /
    (rho + r)`` (solved by fixed-point iteration) within ``[min_radius_m, max_radius_m]`` for a
    piece of structure and ``[min_radius_m, max_object_radius_m]`` for a whole cluster; the
-   centre lies ``r`` beyond the nearest return along its beam. The K nearest pieces are the
+   centre lies ``r`` beyond the nearest return along its beam. The chord of a whole object's
+   end returns falls short of its tangents (a disc of 0.6 m read 0.525 m at 1 m, one of 0.25 m
+   0.234 m), so its radius is at least that of the disc seen between tangents ``phi`` apart,
+   the angle between the end returns plus one beam step (each end return lies on average half
+   a step inside its tangent): ``r = rho sin(phi/2) / (1 - sin(phi/2))``, from ``sin(phi/2) =
+   r / (rho + r)``; within 1 % of the true radius at 1-6 m. The K nearest pieces are the
    detections.
 5. Detections are associated with the previous scan's tracks (fixed K slots) by greedy nearest
    neighbour within ``gate_m`` of each track's predicted centre.
@@ -345,6 +350,12 @@ def _detect_numpy(params: PerceptionParams, ranges_m: np.ndarray, angles_rad: np
     rad = np.clip(h, params.min_radius_m, cap)
     for _ in range(3):
         rad = h * (rho + rad) / np.sqrt(rho * rho + 2.0 * rho * rad)
+    ax, ay = fx[p_first] - ex0, fy[p_first] - ey0
+    bx, by = fx[p_last] - ex0, fy[p_last] - ey0
+    span = np.arctan2(np.abs(ax * by - ay * bx), ax * bx + ay * by)  # (Q,) [rad]
+    sin_half = np.sin(0.5 * (span + step[ep[near], 0]))  # (Q,) > 0
+    filled = rho * sin_half / np.maximum(1.0 - sin_half, rho * sin_half / cap)
+    rad = np.where(struct, rad, np.maximum(rad, filled))
     rad = np.clip(rad, params.min_radius_m, cap)
     cx, cy = fx[near] + rad * ux, fy[near] + rad * uy
 

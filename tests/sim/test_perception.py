@@ -91,6 +91,15 @@ def _loop_detect(p: PerceptionParams, ranges, angles, pose):
         rad = min(max(h, p.min_radius_m), cap)
         for _ in range(3):
             rad = h * (rho + rad) / math.sqrt(rho * rho + 2 * rho * rad)
+        if not structure:  # the tangents' angle, the end returns' and one beam step
+            a = (ax - x0, ay - y0)
+            b = (bx - x0, by - y0)
+            phi = math.atan2(abs(a[0] * b[1] - a[1] * b[0]), a[0] * b[0] + a[1] * b[1]) + step
+            s = math.sin(phi / 2)
+            if s >= 1 or rho * s / (1 - s) > cap:
+                rad = cap
+            else:
+                rad = max(rad, rho * s / (1 - s))
         rad = min(max(rad, p.min_radius_m), cap)
         ux, uy = (pts[near][0] - x0) / rho, (pts[near][1] - y0) / rho
         circles.append((rho, (pts[near][0] + rad * ux, pts[near][1] + rad * uy), rad, structure))
@@ -303,17 +312,40 @@ def _oncoming_disc(params: PerceptionParams, radius_m: float):
 
 
 def test_an_oncoming_large_obstacle_is_perceived_at_its_size():
-    """0.58 m (above the wall pieces' 0.5 m): one detection, its radius and centre within 2 cm;
-    one track of that size, moving toward the robot."""
+    """0.58 m (above the wall pieces' 0.5 m): one detection, its radius and centre within 4 cm
+    (at 3.5 m half a beam step of the tangents' angle moves the radius by 3.7 cm); one track of
+    that size, moving toward the robot."""
     for radius in (0.58, 0.7):  # 0.75 m and more spans structure_extent_m: a chain
         est, det, centre = _oncoming_disc(PerceptionParams(n_slots=3), radius)
         assert det.valid[0].sum() == 1 and not det.structure[0].any(), radius
-        np.testing.assert_allclose(det.radius_m[0, 0], radius, atol=0.02)
-        np.testing.assert_allclose(det.centre_xy[0, 0], centre, atol=0.02)
+        np.testing.assert_allclose(det.radius_m[0, 0], radius, atol=0.04)
+        np.testing.assert_allclose(det.centre_xy[0, 0], centre, atol=0.04)
         assert est.valid[0].sum() == 1
         slot = int(np.argmax(est.valid[0]))
-        np.testing.assert_allclose(est.radius_m[0, slot], radius, atol=0.02)
+        np.testing.assert_allclose(est.radius_m[0, slot], radius, atol=0.04)
         assert est.velocity_xy[0, slot, 0] < -0.3
+
+
+@pytest.mark.parametrize("backend", _BACKENDS)
+def test_a_near_disc_is_sized_from_its_tangents_not_its_chord(backend):
+    """Discs of 0.25 and 0.6 m, their centres 1-2 m from the sensor, at 16 bearings across one
+    beam step: the fitted radius is unbiased to 1 cm and within 2.5 cm every time (the chord of
+    the end returns alone read a 0.6 m disc 0.525 m at 1 m)."""
+    angles = beam_angles(LidarParams(n_beams=400))
+    no_walls = np.zeros((1, 0, 2, 2)), np.zeros((1, 0), bool)
+    for radius in (0.25, 0.6):
+        for distance in (1.0, 1.5, 2.0):
+            fitted = []
+            for bearing in np.linspace(0.0, 2 * np.pi / 400, 16, endpoint=False):
+                centre = distance * np.array([[[np.cos(bearing), np.sin(bearing)]]])
+                ranges = cast_rays(np.zeros((1, 3)), angles, *no_walls, centre,
+                                   np.array([[radius]]), np.ones((1, 1), bool))
+                det = detect(PerceptionParams(), ranges, angles, np.zeros((1, 3)),
+                             backend=backend)
+                assert det.valid[0].sum() == 1
+                fitted.append(det.radius_m[0][det.valid[0]][0])
+            err = np.array(fitted) - radius
+            assert abs(err.mean()) < 0.01 and np.abs(err).max() < 0.025, (radius, distance, err)
 
 
 def test_object_radius_cap_is_configurable():
