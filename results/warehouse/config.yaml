@@ -373,7 +373,7 @@ search:
     sigma0: 0.15
     separable: null
     separable_above_dim: 100
-  generations: 40
+  generations: 50
   population: 20
   seed: 0
   objectives:
