@@ -17,6 +17,7 @@ from fuzzynav.evaluation import (
     baseline_contender,
     evaluate_contenders,
     group_labels,
+    pick_failures,
     split_scenarios,
     wilson_interval,
 )
@@ -239,3 +240,38 @@ def test_evaluate_prints_progress_lines_off_a_terminal(setup, capsys, monkeypatc
     assert any(line.startswith("evaluate: 2/4 episodes (50%), controller straight")
                for line in lines)
     assert lines[-1].startswith("evaluate: 4/4 episodes (100%)")
+
+
+def test_failures_are_picked_one_family_at_a_time() -> None:
+    arrived = np.array([True, False, False, True, False, False, True])
+    kinds = np.array([0, 0, 0, 1, 1, 1, 2])
+    assert pick_failures(arrived, kinds, 3).tolist() == [1, 4, 2]
+    assert pick_failures(arrived, kinds, 10).tolist() == [1, 4, 2, 5]
+    assert pick_failures(np.ones(7, bool), kinds, 3).tolist() == []
+
+
+def test_the_failures_drawn_are_the_evaluated_ones_driven_again(setup, tmp_path: Path) -> None:
+    """The first contender's failures are driven again, recorded, and end as they did in the
+    evaluation (the same collisions and timeouts); the CLI draws them in failures.png, and
+    --failures 0 draws none."""
+    path, _ = setup
+    config = load_config(path)
+    seeds, kinds = split_scenarios(config, "test", per_family=4)
+    straight = baseline_contender("straight", config.robot)
+    generators = tuple((g.type, g.params) for g in config.scenarios.generators)
+    result = evaluate_contenders([straight], generators, rollout_config(config), seeds, kinds,
+                                 show=0, progress=False, failures=3)
+    index, world, trajectory, again = result.failed
+    ran = result.metrics["straight"]
+    assert len(index) == min(3, int((~ran["arrived"]).sum())) and len(index) > 0
+    assert not ran["arrived"][index].any() and world.batch == len(index)
+    np.testing.assert_array_equal(again["collided"], ran["collided"][index])
+    np.testing.assert_array_equal(again["timeout"], ran["timeout"][index])
+    assert trajectory.pose.shape[0] == len(index)
+    out = tmp_path / "report"
+    common = ["evaluate", "--baseline", "straight", "--config", str(path), "--per-family", "4",
+              "--no-progress", "--out"]
+    assert main([*common, str(out), "--failures", "2"]) == 0
+    assert (out / "failures.png").stat().st_size > 0
+    assert main([*common, str(tmp_path / "none"), "--failures", "0"]) == 0
+    assert not (tmp_path / "none" / "failures.png").exists()

@@ -44,6 +44,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="episode time limit [s] (default: the config's simulation)")
     parser.add_argument("--show", type=int, default=3, metavar="N",
                         help="scenarios drawn in the trajectory grid (0: none)")
+    parser.add_argument("--failures", type=int, default=6, metavar="N",
+                        help="with --out, up to N episodes the first controller did not arrive "
+                             "in, every failing family in turn, drawn in failures.png (0: none)")
     parser.add_argument("--json", action="store_true", help="print one JSON list")
     parser.add_argument("--out", metavar="DIR",
                         help="write evaluation.json and evaluation.png here (default: no files)")
@@ -114,7 +117,8 @@ def run(args: argparse.Namespace) -> int:
     report = args.out is not None and not args.no_report
     result = evaluate_contenders(contenders, generators, settings, seeds, kinds,
                                  show=args.show if report else 0,
-                                 progress=False if args.no_progress else None)
+                                 progress=False if args.no_progress else None,
+                                 failures=max(args.failures, 0) if report else 0)
     table = rows(result, contenders, args.split if args.seed is None else None, root,
                  config.scenarios.families, config.scenarios.held_out)
     if args.json:
@@ -131,7 +135,16 @@ def run(args: argparse.Namespace) -> int:
         (out / "evaluation.json").write_text(json.dumps(table, indent=2) + "\n",
                                              encoding="utf-8")
         plot_evaluation(table, result.shown, result.metrics, out / "evaluation.png")
-        print(f"report: {out / 'evaluation.png'}, {out / 'evaluation.json'}", file=sys.stderr)
+        written = [out / "evaluation.png", out / "evaluation.json"]
+        if result.failed is not None:
+            from fuzzynav.plots.evaluation import plot_failures
+
+            index, world, trajectory, again = result.failed
+            families = [config.scenarios.families[k] for k in kinds[index]]
+            plot_failures(result.names[0], index, families, world, trajectory, again,
+                          out / "failures.png")
+            written.append(out / "failures.png")
+        print(f"report: {', '.join(map(str, written))}", file=sys.stderr)
     return 0
 
 

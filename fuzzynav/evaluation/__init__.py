@@ -13,6 +13,7 @@ from fuzzynav.evaluation.run import (
     baseline_contender,
     controller_contender,
     evaluate_contenders,
+    pick_failures,
     split_root_seed,
     split_scenarios,
 )
@@ -37,6 +38,7 @@ __all__ = [
     "evaluate_contenders",
     "format_table",
     "group_labels",
+    "pick_failures",
     "rows",
     "split_root_seed",
     "split_scenarios",

@@ -78,6 +78,9 @@ class EvaluationRun:
     single_s: dict[str, float]  # contender -> wall time inside its policy, batch of one [s]
     single_steps: dict[str, int]  # contender -> control periods of that episode
     shown: dict[str, tuple[World, Trajectory]]  # contender -> recorded first episodes
+    # the first contender's failures drawn (``failures``): their episode indices (F,), and
+    # the F scenarios driven again, recorded, with their metrics; None if none were asked for
+    failed: tuple[np.ndarray, World, Trajectory, dict[str, np.ndarray]] | None = None
 
 
 def split_root_seed(config, split: str, seed: int | None = None) -> int:
@@ -133,10 +136,12 @@ def evaluate_contenders(
     chunk: int = 50,
     show: int = 3,
     progress: bool | None = None,
+    failures: int = 0,
 ) -> EvaluationRun:
     """Every contender on every scenario ``(seeds, kinds)``; the first ``show`` episodes are run
-    again with recording on, for pictures. ``progress``: a bar on a terminal, plain lines off
-    it (None), or nothing (False); ``fuzzynav.progress``.
+    again with recording on, for pictures, and so are up to ``failures`` episodes the first
+    contender did not arrive in (:func:`pick_failures`). ``progress``: a bar on a terminal,
+    plain lines off it (None), or nothing (False); ``fuzzynav.progress``.
 
     The policy's time per step is measured twice: over the batches (``compute_s``, shared out
     over the episodes that drove in each call), and driving the first scenario alone, a batch
@@ -192,7 +197,32 @@ def evaluate_contenders(
                 shown[c.name] = (few, rec.trajectory)
     finally:
         bar.close()
+    failed = None
+    if failures > 0 and contenders:
+        first = contenders[0]
+        index = pick_failures(metrics[first.name]["arrived"], kinds, failures)
+        if len(index):
+            few = scenario_batch(generators, seeds[index], kinds[index])
+            settings = first.settings(rollout_config) if first.settings else rollout_config
+            rec = rollout(few, first.make(), dataclasses.replace(settings, record=True),
+                          ScenarioNoise(seeds[index], 1))
+            again = {k: np.asarray(getattr(rec.metrics, k)) for k in _METRICS}
+            failed = (index, few, rec.trajectory, again)
     return EvaluationRun(names=names, seeds=seeds, kinds=kinds,
                          difficulty={k: np.concatenate(v) for k, v in diff.items()},
                          metrics=metrics, compute_s=compute_s, robot_steps=robot_steps,
-                         single_s=single_s, single_steps=single_steps, shown=shown)
+                         single_s=single_s, single_steps=single_steps, shown=shown,
+                         failed=failed)
+
+
+def pick_failures(arrived: np.ndarray, kinds: np.ndarray, n: int) -> np.ndarray:
+    """Indices of up to ``n`` episodes that did not arrive, one family at a time in turn (each
+    family's first failures first), so a few pictures show every family that fails."""
+    queues = [list(np.flatnonzero(~np.asarray(arrived, bool) & (kinds == k)))
+              for k in np.unique(kinds)]
+    picked: list[int] = []
+    while len(picked) < n and any(queues):
+        for q in queues:
+            if q and len(picked) < n:
+                picked.append(int(q.pop(0)))
+    return np.array(picked, dtype=int)

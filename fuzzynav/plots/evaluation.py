@@ -1,5 +1,6 @@
 """The evaluation report: success against difficulty for every controller, and a grid of
-trajectories (one row per controller, one column per scenario, the same scenarios in each row).
+trajectories (one row per controller, one column per scenario, the same scenarios in each row);
+and a grid of one controller's failures (:func:`plot_failures`).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from fuzzynav.plots.floor import draw_map
 from fuzzynav.sim.rollout import Trajectory  # noqa: E402
 from fuzzynav.sim.world import World  # noqa: E402
 
-__all__ = ["plot_evaluation"]
+__all__ = ["plot_evaluation", "plot_failures"]
 
 
 def _success_panel(ax, table: list[dict[str, Any]], axis: str, xlabel: str) -> None:
@@ -99,4 +100,40 @@ def plot_evaluation(table: list[dict[str, Any]], shown: dict[str, tuple[World, T
     fig.tight_layout()
     if path is not None:
         fig.savefig(path, dpi=100)
+    return fig
+
+
+def plot_failures(name: str, index: np.ndarray, families: list[str], world: World,
+                  trajectory: Trajectory, outcomes: dict[str, np.ndarray],
+                  path: str | Path | None = None, n_cols: int = 3):
+    """A grid of episodes ``name`` did not arrive in, each titled with its family, its
+    scenario's index in the evaluation and how and when it ended; saved as a PNG at ``path``
+    if given, and then closed. Returns the Figure.
+
+    Args:
+        index: (F,) the episodes' indices in the evaluation.
+        families: (F,) each episode's family (generator) name.
+        world, trajectory: the F scenarios driven again, recorded.
+        outcomes: that drive's per-episode metrics (``arrived``, ``collided``), each (F,).
+    """
+    n = world.batch
+    cols = max(min(n_cols, n), 1)
+    rows_ = max(-(-n // cols), 1)
+    fig, axes = plt.subplots(rows_, cols, figsize=(4.0 * cols, 3.8 * rows_), squeeze=False)
+    for b, ax in enumerate(axes.flat):
+        if b >= n:
+            ax.axis("off")
+            continue
+        _draw_episode(ax, world, trajectory, b)
+        running = np.flatnonzero(trajectory.running[b])
+        end_s = float(trajectory.t_s[running[-1]]) if len(running) else 0.0
+        how = ("collision" if outcomes["collided"][b] else
+               "arrived" if outcomes["arrived"][b] else "timeout")
+        ax.set_title(f"{families[b]}, scenario {int(index[b])}: {how} at {end_s:.1f} s",
+                     fontsize=9)
+    fig.suptitle(f"{name}: episodes that did not arrive", fontsize=11)
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
     return fig
