@@ -40,7 +40,10 @@ class Progress:
     """``done`` of ``total`` units of one phase; see the module docstring.
 
     ``initial`` units were done before this process began (a resumed run): the rate and the ETA
-    are this process's own.
+    are this process's own. The pace is measured from the first update on: the first units carry
+    the one-off costs (imports, compiling the kernels, a start controller evaluated alone), and an
+    ETA from them alone would read hours for a ten-minute run, so there is none until a second
+    update has come in.
     """
 
     def __init__(self, total: int, desc: str, unit: str = "it", *, initial: int = 0,
@@ -52,6 +55,7 @@ class Progress:
         self.stream = stream if stream is not None else sys.stderr
         self.fields: dict[str, Any] = {}
         self._started = self._last_line = time.monotonic()
+        self._pace_from: tuple[float, int] | None = None  # (time, done) at the first update
         self._bar = None
         self._plain = False
         if enabled is False:
@@ -69,6 +73,8 @@ class Progress:
         """``done`` units in all (not an increment); ``fields`` are shown after the count."""
         self.fields.update({k: v for k, v in fields.items() if v is not None})
         step, self.done = int(done) - self.done, int(done)
+        if self._pace_from is None and self.done > self._initial:
+            self._pace_from = (time.monotonic(), self.done)
         if self._bar is not None:
             if self.fields:
                 self._bar.set_postfix({k: _show(v) for k, v in self.fields.items()},
@@ -98,9 +104,10 @@ class Progress:
                  + (f" ({100 * self.done / self.total:.0f}%)" if self.total else "")]
         parts += [f"{k} {_show(v)}" for k, v in self.fields.items()]
         parts.append(f"elapsed {format_duration(elapsed)}")
-        new = self.done - self._initial
-        if 0 < new and self.done < self.total:
-            parts.append(f"ETA {format_duration(elapsed / new * (self.total - self.done))}")
+        if self._pace_from is not None and self._pace_from[1] < self.done < self.total:
+            since, from_done = self._pace_from
+            pace = (time.monotonic() - since) / (self.done - from_done)  # [s] per unit
+            parts.append(f"ETA {format_duration(pace * (self.total - self.done))}")
         return f"{self.desc}: " + ", ".join(parts)
 
     def _line(self, final: bool = False) -> None:
