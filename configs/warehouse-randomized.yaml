@@ -56,7 +56,7 @@ cost:
   wiggle: 0.0                  # weight of the mean turn reversals per metre; 0 leaves it out
 search:
   sampler: {type: cmaes, sigma0: 0.15}
-  generations: 40
+  generations: 50
   population: 20
   n_validate: 0                # best trials by training cost re-run on validation: none, the
   mean_windows: [1, 5, 15]     #   lucky ones; the recombined means of the last 1, 5 and 15
