@@ -112,6 +112,9 @@ class NavigatorScalars:
     evade_turn: float = _tuned("the evading arcs' inner wheel runs (1 - this) x the outer's "
                                "(0: straight only)", "-", (0.0, 1.0), 0.0, may_be_zero=True,
                                high_max=1.0)
+    evade_spread: float = _tuned("evasive motions are ranked as if each obstacle's reach grew "
+                                 "by this x its speed x t (it may turn; 0: it keeps its "
+                                 "velocity)", "-", (0.0, 1.0), 0.0, may_be_zero=True)
 
 
 NAVIGATOR_PARAMS: tuple[TunedParam, ...] = tuple(

@@ -37,7 +37,12 @@ the OAFLC the obstacle's bearing as it is:
   every step stands where it is). Contact is the discs' first touch, solved exactly for
   the straight motions (:func:`contact_time`) and on a grid of ``EVADE_SAMPLE_S`` along an arc
   (:func:`arc_contact_time`); an obstacle the robot already overlaps counts only while they
-  close. The arcs are a departure of this project's: with straight motions alone, a robot
+  close. A mover need not keep its velocity: a forklift turns at the end of its aisle, a person
+  steps aside. So the motions are ranked with each obstacle's contact distance growing as
+  ``reach + evade_spread |u| t`` (u its estimated velocity; 0: the velocity is kept, the
+  prediction of the trigger, which stays exact): a motion that only grazes a mover's
+  predicted path ranks below one that leaves it room to turn. A static obstacle (u = 0) keeps
+  its reach. The arcs are a departure of this project's: with straight motions alone, a robot
   backing down a corridor from a walker who keeps coming is caught where the corridor ends.
   An evasion, once begun, goes on while some motion touches later than the command (up to
   ``evade_time_s``), whether or not a mover still threatens: a walker's track that jumps or
@@ -117,8 +122,9 @@ class FuzzyNavigator(NavigatorScalars):
 
     The fuzzy systems and the tuned scalars (``NavigatorScalars``: gamma_m, horizon_s,
     pass_bias_m, pass_bearing_rad, obstacle_radius_m, swept_fraction, brake_time_s,
-    brake_margin_m, evade_time_s, evade_speed_mps, evade_turn) may carry a leading B axis (one
-    candidate controller per episode) or none (one controller for the whole batch).
+    brake_margin_m, evade_time_s, evade_speed_mps, evade_turn, evade_spread) may carry a
+    leading B axis (one candidate controller per episode) or none (one controller for the whole
+    batch).
     """
 
     tflc: FuzzySystem
@@ -259,7 +265,8 @@ class FuzzyNavigator(NavigatorScalars):
         ux, uy = obstacles.velocity_xy[..., 0], obstacles.velocity_xy[..., 1]  # (B, K) [m/s]
         u_along, u_across = c * ux + s * uy, c * uy - s * ux
         reach = obstacles.radius_m + self.robot_radius_m  # (B, K) [m]
-        mover = obstacles.valid & (np.sqrt(ux * ux + uy * uy) >= EVADE_MOVER_MPS)
+        speed_k = np.sqrt(ux * ux + uy * uy)  # (B, K) [m/s]
+        mover = obstacles.valid & (speed_k >= EVADE_MOVER_MPS)
         t_still = np.where(mover, contact_time(along, across, u_along, u_across, reach), np.inf)
         t_e = np.broadcast_to(t_e, (batch,))
         threat = (t_still.min(axis=1) < t_e) | (evading & (t_e > 0))  # (B,) a mover reaches
@@ -267,11 +274,13 @@ class FuzzyNavigator(NavigatorScalars):
         if not threat.any():
             return wheels, threat
         forward = 0.5 * (wheels[:, 0] + wheels[:, 1])
+        spread = np.broadcast_to(np.asarray(self.evade_spread, dtype=float), (batch,))
+        grow = spread[:, None] * speed_k  # (B, K) how fast each reach grows [m/s]
         speeds = np.stack([forward, s_e, -s_e], axis=1)  # (B, 3) the straight motions [m/s]
         first = np.where(  # (B, 3, K) -> (B, 3)
             obstacles.valid[:, None, :],
             contact_time(along[:, None], across[:, None], u_along[:, None] - speeds[..., None],
-                         u_across[:, None], reach[:, None]),
+                         u_across[:, None], reach[:, None], grow[:, None]),
             np.inf,
         ).min(axis=2)
         moves = np.repeat(speeds[..., None], 2, axis=2)  # (B, 3, 2) left, right [m/s]
@@ -287,7 +296,7 @@ class FuzzyNavigator(NavigatorScalars):
                 obstacles.valid[:, None, :],
                 arc_contact_time(along[:, None], across[:, None], u_along[:, None],
                                  u_across[:, None], reach[:, None], v_arc[..., None],
-                                 w_arc[..., None], float(t_e.max())),
+                                 w_arc[..., None], float(t_e.max()), grow[:, None]),
                 np.inf,
             ).min(axis=2)  # (B, 4) [s]
             first = np.concatenate([first, np.where(turn[:, None] > 0, t_arc, -np.inf)], axis=1)
@@ -360,13 +369,14 @@ def _body_frame(pose: np.ndarray, obstacles: ObstacleEstimates) -> tuple[np.ndar
 
 def arc_contact_time(along: np.ndarray, across: np.ndarray, u_along: np.ndarray,
                      u_across: np.ndarray, reach: np.ndarray, v_mps: np.ndarray,
-                     omega_radps: np.ndarray, horizon_s: float) -> np.ndarray:
+                     omega_radps: np.ndarray, horizon_s: float,
+                     grow_mps: np.ndarray | float = 0.0) -> np.ndarray:
     """When the robot, driving an arc of speed ``v_mps`` and turn rate ``omega_radps`` from
     the origin of its body frame, first touches an obstacle at (along, across) [m] moving at
-    (u_along, u_across) [m/s] in that frame, at centre distance ``reach`` [m]: the first time on
-    the grid ``EVADE_SAMPLE_S, 2 EVADE_SAMPLE_S, ...`` up to ``horizon_s`` at which the discs
-    touch and close (their distance shrank since the grid's previous time), else ``inf``.
-    Broadcasts its arguments."""
+    (u_along, u_across) [m/s] in that frame, at centre distance ``reach + grow_mps t`` [m]:
+    the first time on the grid ``EVADE_SAMPLE_S, 2 EVADE_SAMPLE_S, ...`` up to ``horizon_s``
+    at which the discs touch and close (their distance less ``grow_mps t`` shrank since the
+    grid's previous time), else ``inf``. Broadcasts its arguments."""
     n = max(int(math.ceil(horizon_s / EVADE_SAMPLE_S - 1e-9)), 1)
     t = EVADE_SAMPLE_S * np.arange(n + 1)  # (S + 1,) [s]
     v, w = np.asarray(v_mps)[..., None], np.asarray(omega_radps)[..., None]
@@ -377,24 +387,30 @@ def arc_contact_time(along: np.ndarray, across: np.ndarray, u_along: np.ndarray,
     y = np.where(straight, 0.0, v * (1.0 - np.cos(turn)) / w_safe)
     dx = np.asarray(along)[..., None] + np.asarray(u_along)[..., None] * t - x
     dy = np.asarray(across)[..., None] + np.asarray(u_across)[..., None] * t - y
-    d = np.sqrt(dx * dx + dy * dy)  # (..., S + 1) [m]
-    hit = (d[..., 1:] <= np.asarray(reach)[..., None]) & (d[..., 1:] < d[..., :-1])
+    gap = np.sqrt(dx * dx + dy * dy) - np.asarray(grow_mps)[..., None] * t  # (..., S + 1) [m]
+    hit = (gap[..., 1:] <= np.asarray(reach)[..., None]) & (gap[..., 1:] < gap[..., :-1])
     return np.where(hit.any(axis=-1), t[1 + np.argmax(hit, axis=-1)], np.inf)
 
 
 def contact_time(along: np.ndarray, across: np.ndarray, w_along: np.ndarray,
-                 w_across: np.ndarray, reach: np.ndarray) -> np.ndarray:
+                 w_across: np.ndarray, reach: np.ndarray,
+                 grow_mps: np.ndarray | float = 0.0) -> np.ndarray:
     """When two discs first touch: an obstacle at (along, across) from the robot [m], moving
-    relative to it at (w_along, w_across) [m/s], touches at centre distance ``reach`` [m].
+    relative to it at (w_along, w_across) [m/s], touches at centre distance ``reach + grow_mps
+    t`` [m] (``grow_mps`` >= 0: a reach that grows as the obstacle's possible turns do).
 
-    The least root of |p + w t| = reach, t >= 0 (``inf``: never; 0: they overlap and close).
-    Written as q0 / (-q1 + sqrt(q1^2 - q2 q0)), which does not cancel as the textbook root does.
+    The least root of |p + w t| = reach + g t, t >= 0 (``inf``: never; 0: they overlap and
+    close), a root of q2 t^2 + 2 q1 t + q0 with q0 = |p|^2 - reach^2, q1 = p.w - reach g and
+    q2 = |w|^2 - g^2. Written as q0 / (-q1 + sqrt(q1^2 - q2 q0)), which does not cancel as the
+    textbook root does. Discs apart touch when they close (q1 < 0) fast enough (q1^2 >= q2 q0),
+    or whenever the reach outgrows their relative speed (q2 < 0). With g = 0 every step is the
+    exact contact of discs at fixed reach, bit for bit.
     """
     q0 = along * along + across * across - reach * reach  # > 0: apart
-    q1 = along * w_along + across * w_across  # < 0: closing
-    q2 = w_along * w_along + w_across * w_across
+    q1 = along * w_along + across * w_across - reach * grow_mps  # < 0: closing
+    q2 = w_along * w_along + w_across * w_across - grow_mps * grow_mps
     disc = q1 * q1 - q2 * q0
-    closing = (q1 < 0.0) & (disc >= 0.0)
+    closing = ((q1 < 0.0) & (disc >= 0.0)) | ((q2 < 0.0) & (q0 > 0.0))
     t = np.divide(q0, np.sqrt(np.maximum(disc, 0.0)) - q1, out=np.zeros(np.shape(closing)),
-                  where=closing & (q0 > 0.0))  # the denominator is >= -q1 > 0 there
+                  where=closing & (q0 > 0.0))  # the denominator is > 0 there
     return np.where(closing, t, np.inf)

@@ -277,13 +277,13 @@ def _hull_contains(along, lateral, r1, x, r2) -> bool:
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _contact_time(along, across, w_along, w_across, reach) -> float:
+def _contact_time(along, across, w_along, w_across, reach, grow) -> float:
     """``fuzzynav.controllers.navigator.contact_time`` of one pair."""
     q0 = along * along + across * across - reach * reach
-    q1 = along * w_along + across * w_across
-    q2 = w_along * w_along + w_across * w_across
+    q1 = along * w_along + across * w_across - reach * grow
+    q2 = w_along * w_along + w_across * w_across - grow * grow
     disc = q1 * q1 - q2 * q0
-    if not (q1 < 0.0 and disc >= 0.0):
+    if not ((q1 < 0.0 and disc >= 0.0) or (q2 < 0.0 and q0 > 0.0)):
         return math.inf
     return 0.0 if q0 <= 0.0 else q0 / (math.sqrt(max(disc, 0.0)) - q1)
 
@@ -291,9 +291,10 @@ def _contact_time(along, across, w_along, w_across, reach) -> float:
 @numba.njit(cache=True, inline="always", error_model="numpy")
 def _arc_contact_time(seen, n_seen, v, w, horizon, d_prev) -> float:
     """``fuzzynav.controllers.navigator.arc_contact_time`` of the arc (v, w), the least over
-    the ``n_seen`` obstacles in ``seen`` (along, across, u_along, u_across, reach each): the
-    robot's path is worked out once a grid time, and the first time any obstacle touches and
-    closes is the least of their first times. ``d_prev`` (K,) scratch."""
+    the ``n_seen`` obstacles in ``seen`` (along, across, u_along, u_across, reach, growth of
+    reach each): the robot's path is worked out once a grid time, and the first time any
+    obstacle touches and closes is the least of their first times. ``d_prev`` (K,) scratch:
+    each obstacle's distance less its growth at the grid's previous time."""
     for k in range(n_seen):
         d_prev[k] = math.sqrt(seen[k, 0] * seen[k, 0] + seen[k, 1] * seen[k, 1])
     for j in range(1, max(int(math.ceil(horizon / EVADE_SAMPLE_S - 1e-9)), 1) + 1):
@@ -305,7 +306,7 @@ def _arc_contact_time(seen, n_seen, v, w, horizon, d_prev) -> float:
         hit = False
         for k in range(n_seen):
             dx, dy = seen[k, 0] + seen[k, 2] * t - x, seen[k, 1] + seen[k, 3] * t - y
-            d = math.sqrt(dx * dx + dy * dy)
+            d = math.sqrt(dx * dx + dy * dy) - seen[k, 5] * t
             hit |= d <= seen[k, 4] and d < d_prev[k]
             d_prev[k] = d
         if hit:
@@ -328,12 +329,13 @@ def _prefer(t: float, v: float, speed: float, best: float, chosen: bool, going: 
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _evade_wheels(b, px, py, cos_h, sin_h, forward, speed, t_e, s_e, turn, track_width, centre,
-                  radius_k, velocity, valid, robot_radius, held, evading, seen, d_prev) -> bool:
+def _evade_wheels(b, px, py, cos_h, sin_h, forward, speed, t_e, s_e, turn, spread, track_width,
+                  centre, radius_k, velocity, valid, robot_radius, held, evading, seen,
+                  d_prev) -> bool:
     """``FuzzyNavigator._evade`` of episode b: False to keep the command, else True with the
     evading (left, right) wheel speeds in ``evading``; ``speed``: V_p; ``held``: it evaded the
     step before.
-    ``seen`` (K, 5) and ``d_prev`` (K,) are scratch for the arcs."""
+    ``seen`` (K, 6) and ``d_prev`` (K,) are scratch for the arcs."""
     k_slots = valid.shape[1]
     t_still = math.inf
     first_fwd = first_plus = first_minus = math.inf
@@ -346,17 +348,19 @@ def _evade_wheels(b, px, py, cos_h, sin_h, forward, speed, t_e, s_e, turn, track
         ux, uy = velocity[b, k, 0], velocity[b, k, 1]
         u_along, u_across = cos_h * ux + sin_h * uy, cos_h * uy - sin_h * ux
         reach = radius_k[b, k] + robot_radius
+        speed_k = math.sqrt(ux * ux + uy * uy)
+        grow = spread * speed_k  # how fast the reach grows for ranking the motions [m/s]
         seen[n_seen, 0], seen[n_seen, 1], seen[n_seen, 2] = along, across, u_along
-        seen[n_seen, 3], seen[n_seen, 4] = u_across, reach
+        seen[n_seen, 3], seen[n_seen, 4], seen[n_seen, 5] = u_across, reach, grow
         n_seen += 1
-        if math.sqrt(ux * ux + uy * uy) >= EVADE_MOVER_MPS:
-            t_still = min(t_still, _contact_time(along, across, u_along, u_across, reach))
+        if speed_k >= EVADE_MOVER_MPS:
+            t_still = min(t_still, _contact_time(along, across, u_along, u_across, reach, 0.0))
         first_fwd = min(first_fwd, _contact_time(along, across, u_along - forward, u_across,
-                                                 reach))
+                                                 reach, grow))
         first_plus = min(first_plus, _contact_time(along, across, u_along - s_e, u_across,
-                                                   reach))
+                                                   reach, grow))
         first_minus = min(first_minus, _contact_time(along, across, u_along + s_e, u_across,
-                                                     reach))
+                                                     reach, grow))
     if not (t_still < t_e or held):
         return False
     best, chosen, going = min(first_fwd, t_e), False, False
@@ -391,13 +395,13 @@ def _step(pose, speed, target, arrived, held, detour, centre, radius_k, velocity
     t_scratch, o_scratch = _scratch(tflc), _scratch(oaflc)
     x_t, x_o = np.empty(2), np.empty(3)
     out, blend, evading = np.empty(2), np.empty(2), np.empty(2)
-    seen, d_prev = np.empty((k_slots, 5)), np.empty(k_slots)  # the arcs' scratch
+    seen, d_prev = np.empty((k_slots, 6)), np.empty(k_slots)  # the arcs' scratch
     for b in range(batch):
         z = zone[b % z_rows]
         # NAVIGATOR_PARAMS' order (pack); tests/sim/test_numba_navigator.py holds the two to it
         gamma, horizon, bias, least = z[0], z[1], z[2], z[3]
         r_o, kappa, brake, margin = z[4], z[5], z[6], z[7]
-        t_evade, s_evade, q_evade = z[8], z[9], z[10]
+        t_evade, s_evade, q_evade, spread = z[8], z[9], z[10], z[11]
         px, py, heading = pose[b, 0], pose[b, 1], pose[b, 2]
         cos_h, sin_h = math.cos(heading), math.sin(heading)
         robot_speed = max(speed[b], 0.0)
@@ -474,9 +478,9 @@ def _step(pose, speed, target, arrived, held, detour, centre, radius_k, velocity
         evades = False
         if any_evade and t_evade > 0:  # on, back or aside, when a mover would hit
             evades = _evade_wheels(b, px, py, cos_h, sin_h, 0.5 * (left + right), speed[b],
-                                   t_evade, s_evade, q_evade, track_width, centre, radius_k,
-                                   velocity, valid, robot_radius, held[b], evading, seen,
-                                   d_prev)
+                                   t_evade, s_evade, q_evade, spread, track_width, centre,
+                                   radius_k, velocity, valid, robot_radius, held[b], evading,
+                                   seen, d_prev)
         if arrived[b]:
             wheels[b, 0] = wheels[b, 1] = 0.0
             mode[b] = mode_arrived

@@ -32,15 +32,17 @@ RADIUS = 0.25  # [m]
 
 
 def _evading(time_s: float = 2.0, speed_mps: float = 0.3, brake_s: float = 1.0,
-             turn: float = 0.0):
+             turn: float = 0.0, spread: float = 0.0):
     params = dataclasses.replace(paper_baseline(), evade_time_s=np.array(time_s),
                                  evade_speed_mps=np.array(speed_mps),
-                                 brake_time_s=np.array(brake_s), evade_turn=np.array(turn))
+                                 brake_time_s=np.array(brake_s), evade_turn=np.array(turn),
+                                 evade_spread=np.array(spread))
     return FuzzyNavigator.from_params(params, LIMITS)
 
 
-def _arc_contact_by_loop(p, u, reach, v, w, horizon_s) -> float:
-    """The arc's first grid time at which the discs touch and close, one time at a time."""
+def _arc_contact_by_loop(p, u, reach, v, w, horizon_s, grow=0.0) -> float:
+    """The arc's first grid time at which the discs touch and close, one time at a time; the
+    reach grows by ``grow`` [m/s] and closing is read on the distance less that growth."""
     d_prev = math.hypot(*p)
     for j in range(1, max(math.ceil(horizon_s / EVADE_SAMPLE_S - 1e-9), 1) + 1):
         t = j * EVADE_SAMPLE_S
@@ -48,22 +50,23 @@ def _arc_contact_by_loop(p, u, reach, v, w, horizon_s) -> float:
             x, y = v * t, 0.0
         else:
             x, y = v * math.sin(w * t) / w, v * (1.0 - math.cos(w * t)) / w
-        d = math.hypot(p[0] + u[0] * t - x, p[1] + u[1] * t - y)
+        d = math.hypot(p[0] + u[0] * t - x, p[1] + u[1] * t - y) - grow * t
         if d <= reach and d < d_prev:
             return t
         d_prev = d
     return math.inf
 
 
-def _contact_by_marching(p, w, reach, horizon_s=50.0, dt=1e-4) -> float:
-    """The first t on a grid of dt with |p + w t| <= reach, or inf (the plain reference)."""
+def _contact_by_marching(p, w, reach, grow=0.0, horizon_s=50.0, dt=1e-4) -> float:
+    """The first t on a grid of dt with |p + w t| <= reach + grow t, or inf (the plain
+    reference)."""
     t = np.arange(0.0, horizon_s, dt)
-    d = np.hypot(p[0] + w[0] * t, p[1] + w[1] * t)
-    touching = np.flatnonzero(d <= reach)
+    gap = np.hypot(p[0] + w[0] * t, p[1] + w[1] * t) - grow * t
+    touching = np.flatnonzero(gap <= reach)
     if not len(touching):
         return math.inf
     i = touching[0]
-    if i == 0 and np.hypot(p[0] + w[0] * dt, p[1] + w[1] * dt) >= d[0]:
+    if i == 0 and np.hypot(p[0] + w[0] * dt, p[1] + w[1] * dt) - grow * dt >= gap[0]:
         return math.inf  # overlapping but opening: no new contact
     return float(t[i])
 
@@ -85,6 +88,25 @@ def test_contact_time_equals_marching_along_the_relative_motion() -> None:
     assert 20 < hits < 280  # both outcomes were exercised
 
 
+def test_contact_time_with_a_growing_reach_equals_marching() -> None:
+    """The reach grows by g t; where g outgrows the relative speed (q2 < 0) discs apart always
+    touch, at the one positive root."""
+    rng = np.random.default_rng(2)
+    hits = outgrown = 0
+    for _ in range(300):
+        p, w = rng.uniform(-3, 3, 2), rng.uniform(-1, 1, 2)
+        reach, grow = rng.uniform(0.2, 1.0), rng.uniform(0.0, 1.2)
+        exact = float(contact_time(p[0], p[1], w[0], w[1], reach, grow))
+        marched = _contact_by_marching(p, w, reach, grow)
+        if math.isinf(marched):
+            assert math.isinf(exact) or exact > 50.0 - 1e-3, (p, w, reach, grow)
+        else:
+            assert abs(exact - marched) <= 2e-4, (p, w, reach, grow, exact, marched)
+            hits += 1
+            outgrown += grow > math.hypot(*w) and math.hypot(*p) > reach
+    assert 20 < hits < 280 and outgrown > 10  # both outcomes, and q2 < 0, were exercised
+
+
 def test_arc_contact_time_equals_a_loop_and_on_a_straight_arc_the_exact_contact():
     """On random pairs the vectorised arc contact equals the loop; on an arc without a turn it
     is the exact contact time rounded up to the grid (or both never)."""
@@ -95,6 +117,11 @@ def test_arc_contact_time_equals_a_loop_and_on_a_straight_arc_the_exact_contact(
     got = arc_contact_time(p[:, 0], p[:, 1], u[:, 0], u[:, 1], reach, v, w, 3.0)
     want = [_arc_contact_by_loop(p[i], u[i], reach[i], v[i], w[i], 3.0) for i in range(400)]
     np.testing.assert_array_equal(got, want)
+    grow = rng.uniform(0.0, 0.4, 400)
+    grown = arc_contact_time(p[:, 0], p[:, 1], u[:, 0], u[:, 1], reach, v, w, 3.0, grow)
+    np.testing.assert_array_equal(grown, [_arc_contact_by_loop(p[i], u[i], reach[i], v[i], w[i],
+                                                               3.0, grow[i]) for i in range(400)])
+    assert np.all(grown <= got) and np.sum(grown < got) > 20  # growth brings contacts forward
     assert 40 < np.isfinite(got).sum() < 360  # both outcomes were exercised
     straight = (w == 0.0) & (np.hypot(p[:, 0], p[:, 1]) > reach)
     exact = contact_time(p[:, 0], p[:, 1], u[:, 0] - v, u[:, 1], reach)[straight]
@@ -145,6 +172,26 @@ def test_an_evasion_goes_on_while_its_walker_looks_still_and_ends_when_the_way_i
     gone = _obstacles([[9.0, 9.0]], [[0.0, 0.0]], radius=RADIUS)
     clear = nav.step(POSE, STILL, TARGET, NOT_ARRIVED, gone, first.mode)
     assert clear.mode[0] == MODE_TFLC
+
+
+def test_a_spread_ranks_a_motion_that_grazes_a_walkers_path_below_one_that_leaves_it_room():
+    """A walker 1.5 m to the left and 0.2 m ahead crosses at 1 m/s: it would hit the robot
+    standing still. The robot's command (0.55 m/s toward the target) passes 0.55 m from the
+    walker's centre, 0.10 m clear of contact; backing at 0.4 m/s passes 0.74 m from it. Both
+    are clear for the whole 2 s, and the command is kept. With the walker's reach growing by
+    0.5 x 1 m/s a second, the command touches after 0.72 s and backing after 0.82 s: the robot
+    backs away."""
+    obs = _obstacles([[0.2, 1.5]], [[0.0, -1.0]], radius=RADIUS)
+    command = _evading(time_s=0.0).step(POSE, STILL, TARGET, NOT_ARRIVED, obs)
+    assert command.wheel_speeds_mps[0] == pytest.approx([0.55, 0.55], abs=1e-3)
+    kept = _evading(speed_mps=0.4).step(POSE, STILL, TARGET, NOT_ARRIVED, obs)
+    assert kept.mode[0] != MODE_EVADE
+    np.testing.assert_array_equal(kept.wheel_speeds_mps, command.wheel_speeds_mps)
+    spread = _evading(speed_mps=0.4, spread=0.5).step(POSE, STILL, TARGET, NOT_ARRIVED, obs)
+    assert spread.mode[0] == MODE_EVADE
+    np.testing.assert_array_equal(spread.wheel_speeds_mps, [[-0.4, -0.4]])
+    assert contact_time(0.2, 1.5, -0.55, -1.0, 0.45, 0.5) == pytest.approx(0.7157, abs=1e-3)
+    assert contact_time(0.2, 1.5, 0.4, -1.0, 0.45, 0.5) == pytest.approx(0.8209, abs=1e-3)
 
 
 def test_contact_time_of_overlapping_discs_is_zero_while_closing_and_never_while_opening():
@@ -223,14 +270,15 @@ def test_no_evasion_when_off_far_static_or_slow() -> None:
         np.testing.assert_array_equal(out.wheel_speeds_mps, ref.wheel_speeds_mps)
 
 
-@pytest.mark.parametrize("turn", [0.0, 0.6])
-def test_evasion_equals_a_scalar_reference_on_random_scenes(turn: float) -> None:
+@pytest.mark.parametrize(("turn", "spread"), [(0.0, 0.0), (0.6, 0.0), (0.6, 0.5)])
+def test_evasion_equals_a_scalar_reference_on_random_scenes(turn: float, spread: float) -> None:
     """Random poses, obstacles and commands, worked out one episode and one obstacle at a time:
-    the threat test, the three straight motions (and the four arcs) and the latest first
-    contact."""
+    the threat test (exact: no growth), the three straight motions (and the four arcs) with
+    each reach growing by spread x the obstacle's speed, and the latest first contact."""
     rng = np.random.default_rng(5)
     time_s, speed_mps = 2.5, 0.25
-    nav, plain = _evading(time_s, speed_mps, turn=turn), _evading(0.0, speed_mps)
+    nav = _evading(time_s, speed_mps, turn=turn, spread=spread)
+    plain = _evading(0.0, speed_mps)
     inner = speed_mps * (1.0 - turn)
     arcs = [(speed_mps, inner), (inner, speed_mps), (-speed_mps, -inner), (-inner, -speed_mps)]
     moves = [(v, v) for v in (0.0, speed_mps, -speed_mps)] + (arcs if turn > 0 else [])
@@ -256,13 +304,14 @@ def test_evasion_equals_a_scalar_reference_on_random_scenes(turn: float) -> None
                 p = (c * dx + s * dy, c * dy - s * dx)
                 u = (c * ux + s * uy, c * uy - s * ux)
                 reach = obs.radius_m[i, k] + 0.2
+                grow = spread * math.hypot(ux, uy)
                 if math.hypot(ux, uy) >= EVADE_MOVER_MPS:
                     still = min(still, float(contact_time(*p, *u, reach)))
                 for j, (lw, rw) in enumerate(candidates):
                     v, w = 0.5 * (lw + rw), (rw - lw) / nav.track_width_m
                     first[j] = min(first[j], float(contact_time(p[0], p[1], u[0] - v, u[1],
-                                                                reach)) if j < 3 else
-                                   _arc_contact_by_loop(p, u, reach, v, w, time_s))
+                                                                reach, grow)) if j < 3 else
+                                   _arc_contact_by_loop(p, u, reach, v, w, time_s, grow))
             scores = [min(f, time_s) for f in first]
             best = max(range(len(candidates)), key=lambda j: (scores[j], -j))
             if still < time_s and best > 0:
