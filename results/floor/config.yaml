@@ -137,6 +137,9 @@ controller:
     evade_turn:
     - 0.0
     - 1.0
+    evade_spread:
+    - 0.0
+    - 1.0
 cost:
   path_ratio: 1.0
   collision: 40.0
