@@ -5,6 +5,10 @@ Another CPU is emulated in a subprocess: numpy's dispatch limited to its baselin
 Small warehouse and corridor rollouts (lidar noise, wheel slip, perception, social-force
 walkers, both backends) must hash the same under each setting; numpy's own float32 ``sin`` is
 hashed beside it to show the setting did change what the CPU computes.
+
+Not covered, as README's "Reproducibility" says: on an AVX-512 host numpy's own float64 ``exp``
+and ``arctan2`` differ from glibc's in the last bit, and the numpy social force calls both, so
+there the numpy corridor rollout is not held to its baseline-SIMD twin (the compiled one is).
 """
 
 from __future__ import annotations
@@ -70,16 +74,16 @@ def _run(env_extra: dict[str, str], backends: tuple[str, ...]) -> dict[str, str]
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def _host_has_x86_v3() -> bool:
+def _host_has(*features: str) -> bool:
     try:
         from numpy._core._multiarray_umath import __cpu_features__
     except ImportError:
         return False
-    return bool(__cpu_features__.get("X86_V3") or __cpu_features__.get("AVX2"))
+    return any(__cpu_features__.get(f) for f in features)
 
 
-@pytest.mark.skipif(not _host_has_x86_v3(), reason="needs a CPU whose numpy dispatch can be "
-                    "limited (AVX2 or better)")
+@pytest.mark.skipif(not _host_has("X86_V3", "AVX2"),
+                    reason="needs a CPU whose numpy dispatch can be limited (AVX2 or better)")
 def test_a_rollout_is_bitwise_the_same_under_other_cpu_features():
     backends = ("numpy", "numba") if numba_available() else ("numpy",)
     runs = {name: _run(env, backends) for name, env in _SETTINGS.items()}
@@ -88,9 +92,12 @@ def test_a_rollout_is_bitwise_the_same_under_other_cpu_features():
     assert runs["numpy baseline SIMD"]["numpy_f32_sin"] != host["numpy_f32_sin"]
     keys = [k for k in host if k != "numpy_f32_sin"]
     assert len(keys) == 2 * len(backends)
+    # numpy's AVX-512 exp and arctan2 in the social force (see the module docstring)
+    exempt = {("numpy baseline SIMD", "corridor numpy")} if _host_has("AVX512F") else set()
     for name, run in runs.items():
         for key in keys:
-            assert run[key] == host[key], (name, key)
+            if (name, key) not in exempt:
+                assert run[key] == host[key], (name, key)
     # and both backends agree bitwise where no social force runs (its numpy and compiled
     # versions are held to each other to a tolerance, not bitwise)
     assert len({host[f"warehouse {b}"] for b in backends}) == 1
