@@ -304,8 +304,9 @@ def test_evasion_equals_a_scalar_reference_on_random_scenes(turn: float, spread:
                 p = (c * dx + s * dy, c * dy - s * dx)
                 u = (c * ux + s * uy, c * uy - s * ux)
                 reach = obs.radius_m[i, k] + 0.2
-                grow = spread * math.hypot(ux, uy)
-                if math.hypot(ux, uy) >= EVADE_MOVER_MPS:
+                speed_k = math.hypot(ux, uy)
+                grow = spread * speed_k
+                if speed_k >= EVADE_MOVER_MPS:
                     still = min(still, float(contact_time(*p, *u, reach)))
                 for j, (lw, rw) in enumerate(candidates):
                     v, w = 0.5 * (lw + rw), (rw - lw) / nav.track_width_m
